@@ -1,0 +1,146 @@
+"""The ``papac`` command: one subcommand per job."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from papac_net.config import ConfigError, load_toml
+
+
+def _jsonable(d: dict[str, object]) -> dict[str, object]:
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
+
+
+def _load(args: argparse.Namespace):
+    from papac_net.model import ModelParams
+    from papac_net.task import load_task_config
+    return load_toml(ModelParams, args.params), load_task_config(args.layout)
+
+
+def _sim_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--partner", choices=("human", "papac"), default="human", help="who PAPAc works with")
+    p.add_argument("--agent", choices=("papac", "human"), default="papac",
+                   help="what drives the agent's seat (human: two simulated humans, the paper's baseline)")
+    p.add_argument("--trials", type=int, default=None, help="trials in all (default: the layout's protocol, 2 x 150)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--layout", type=Path, default=None, help="layout TOML (default: the shipped one)")
+    p.add_argument("--params", type=Path, default=None, help="model parameters TOML (default: built in)")
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from papac_net.report import results_table
+    from papac_net.sim import run_sim, summarise
+    from papac_net.task.record import write_paths_csv, write_trials_csv
+
+    params, cfg = _load(args)
+    total = args.trials if args.trials is not None else cfg.protocol.blocks * cfg.protocol.trials_per_block
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=total, unit="trial", desc="papac sim", file=sys.stderr)
+    last = [0]
+
+    def progress(n: int) -> None:
+        if bar is not None:
+            bar.update(n - last[0])
+            last[0] = n
+
+    res = run_sim(params, cfg, trials=args.trials, seed=args.seed, partner=args.partner, progress=progress,
+                  agent_model=args.agent)
+    if bar is not None:
+        bar.close()
+    summary = summarise(res)
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        write_trials_csv(args.out / "trials.csv", res.records)
+        write_paths_csv(args.out / "paths.csv", res.records)
+    print(results_table(summary))
+    if args.out is not None:
+        print(f"wrote {args.out / 'trials.csv'} and {args.out / 'paths.csv'}")
+    if args.json:
+        print(json.dumps(_jsonable(summary)))
+    return 0 if summary["trials_completed"] == summary["trials_requested"] else 1
+
+
+def _one_session(job: tuple) -> dict[str, object]:
+    from papac_net.sim import run_sim, summarise
+    params, cfg, trials, seed, partner, agent = job
+    return summarise(run_sim(params, cfg, trials=trials, seed=seed, partner=partner, agent_model=agent))
+
+
+def cmd_fidelity(args: argparse.Namespace) -> int:
+    from papac_net.report import fidelity_table
+
+    params, cfg = _load(args)
+    jobs = [(params, cfg, args.trials, s, args.partner, args.agent) for s in range(args.seed, args.seed + args.seeds)]
+    with ProcessPoolExecutor(max_workers=args.workers) as ex:
+        summaries = list(ex.map(_one_session, jobs))
+    print(fidelity_table(summaries))
+    if args.json:
+        print(json.dumps([_jsonable(s) for s in summaries]))
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from papac_net import bench
+    if args.what == "step":
+        out = bench.bench_step()
+    else:
+        out = bench.bench_sim(trials=args.trials, seed=args.seed)
+    print(json.dumps(out))
+    return 0
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    from papac_net.docs import parameters_markdown
+    print(parameters_markdown())
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="papac", description="PAPAc, the pick-and-place agent of Lamb et al. (HAI '17).")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("sim", help="the closed loop in one process (no network)")
+    _sim_args(p)
+    p.add_argument("--out", type=Path, default=None, help="write trials.csv and paths.csv here")
+    p.add_argument("--json", action="store_true", help="end with one JSON line of figures")
+    p.set_defaults(fn=cmd_sim)
+
+    p = sub.add_parser("fidelity", help="the sim over many seeds, as a markdown table (docs/fidelity.md)")
+    _sim_args(p)
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(fn=cmd_fidelity)
+
+    p = sub.add_parser("bench", help="benchmarks: one JSON line of figures")
+    p.add_argument("what", choices=("step", "sim"))
+    p.add_argument("--trials", type=int, default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(fn=cmd_bench)
+
+    p = sub.add_parser("params", help="print docs/parameters.md, generated from the code")
+    p.set_defaults(fn=cmd_params)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.fn(args) or 0)
+    except ConfigError as exc:
+        print(f"papac: configuration error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("papac: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,333 @@
+"""A pick-and-place hand driven by behavioural and affordance dynamics (PAPAc, Fig. 1).
+
+One :class:`HandAgent` is one actor's right hand on the table: the movement loop (eq 6
+heading, eq 7 speed) steers it toward the current sub-goal, and the affordance loop (eq 8
+with eq 9 and eq 10) picks that sub-goal:
+
+    rest -> pickup -> (target | pass location) -> rest
+
+PAPAc is a HandAgent with PAPAc's parameters; the simulated human (``human.py``) is the
+same family with human parameters, perception delay and noise.  The agent integrates its
+own hand with a fixed step and only *perceives* the world through :class:`Perception`,
+which the caller refreshes before every :meth:`HandAgent.step`.  Deterministic for a seed.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+from papac_net.model import decision
+from papac_net.model.angles import wrap
+from papac_net.model.params import HandModelParams
+
+_exp, _atan2, _hypot, _cos, _sin, _sqrt = math.exp, math.atan2, math.hypot, math.cos, math.sin, math.sqrt
+_PI = math.pi
+
+
+class Goal(IntEnum):
+    """The sub-goal the hand is moving to."""
+
+    REST = 0
+    PICKUP = 1
+    TARGET = 2
+    PASS = 3
+
+
+class Disc(IntEnum):
+    """The disc as one actor sees it."""
+
+    ABSENT = 0  # between trials
+    FREE = 1  # on the table, nobody holds it
+    MINE = 2  # in my hand
+    THEIRS = 3  # in the co-actor's hand
+
+
+@dataclass(slots=True)
+class Perception:
+    """What one hand perceives this step (table frame, m and m/s).  Mutable, reused."""
+
+    disc: int = Disc.ABSENT
+    disc_x: float = 0.0
+    disc_y: float = 0.0
+    passed_by_me: bool = False  # the free disc was released by my own pass
+    passed_to_me: bool = False  # the disc I hold was passed to me
+    target_x: float = 0.0
+    target_y: float = 0.0
+    coactor_present: bool = False  # is there a co-actor at the table at all
+    coactor_known: bool = False  # is its hand position known (fresh) now
+    co_x: float = 0.0
+    co_y: float = 0.0
+    co_vx: float = 0.0
+    co_vy: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Seat:
+    """Where an actor stands: its side and resting region (table frame, m)."""
+
+    side: str  # "A" or "B"
+    rest_centre: tuple[float, float]
+    rest_size: tuple[float, float]  # full extent in x and y of the rectangle rests are drawn in
+
+
+@dataclass(slots=True)
+class SubMovement:
+    """One movement toward one sub-goal, for the velocity-profile and heading figures."""
+
+    goal: int
+    t0: float  # s
+    heading_error0: float  # rad, |phi - theta_g| when the sub-goal was set
+    t_peak: float = 0.0  # s, time of the speed peak
+    v_peak: float = 0.0  # m/s
+    t_end: float = 0.0  # s: arrival, or the next sub-goal
+    arrived: bool = False
+    achieved: bool = False  # ended by reaching its sub-goal (contact, completion, release, rest)
+    path_length: float = 0.0  # m
+    chord: float = 0.0  # m, straight-line distance start to goal
+
+
+@dataclass(slots=True)
+class HandAgent:
+    """One actor's hand and decisions.  Call :meth:`seat`, then :meth:`new_trial` per trial."""
+
+    params: HandModelParams
+    dt: float = 0.001
+    seed: int = 0
+    record_submovements: bool = False
+    # -- hand state (table frame) --
+    x: float = 0.3
+    y: float = 0.15
+    z: float = 0.0
+    phi: float = 0.0  # heading, rad
+    phi_dot: float = 0.0  # rad/s
+    v: float = 0.0  # speed, m/s
+    v_dot: float = 0.0  # m/s^2
+    z_dot: float = 0.0  # m/s
+    # -- affordance state (eq 8), kept across decisions --
+    x_s: float = 0.0  # pick mode: < 0 pick it up, > 0 leave it
+    x_p: float = -1.0  # pass mode: < 0 carry alone, > 0 pass
+    alpha_s: float = 0.0
+    alpha_p: float = 0.0
+    # -- sub-goal state --
+    goal: int = Goal.REST
+    t: float = 0.0
+    seat_: Seat | None = None
+    rest_x: float = 0.3
+    rest_y: float = 0.15
+    pass_x: float = 0.33
+    pass_y: float = 0.53
+    releasing: bool = False
+    release_x: float = 0.0
+    release_y: float = 0.0
+    t_free: float = 0.0  # s a free disc has waited
+    passes: int = 0
+    gain: float = 1.0  # per-movement C_v multiplier (motor variability)
+    submovements: list[SubMovement] = field(default_factory=list)
+    _held: bool = False
+    _current: SubMovement | None = None
+    rng: random.Random = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.rng = random.Random(self.seed)
+
+    # ------------------------------------------------------------------ setup
+    def seat(self, seat: Seat, place_at_rest: bool = False) -> None:
+        """Stand at ``seat`` (a side switch); optionally put the hand at its rest centre."""
+        self.seat_ = seat
+        self.rest_x, self.rest_y = seat.rest_centre
+        if place_at_rest:
+            self.x, self.y, self.z = seat.rest_centre[0], seat.rest_centre[1], 0.0
+            # Facing across the table: +y from side A, -y from side B.
+            self.phi = _PI / 2 if seat.side == "A" else -_PI / 2
+            self.phi_dot = self.v = self.v_dot = 0.0
+
+    def new_trial(self) -> None:
+        """Re-draw this trial's resting location and pass location (the paper's variation)."""
+        s = self.seat_
+        if s is None:
+            raise RuntimeError("seat() the agent before new_trial()")
+        rng = self.rng
+        self.rest_x = s.rest_centre[0] + (rng.random() - 0.5) * s.rest_size[0]
+        self.rest_y = s.rest_centre[1] + (rng.random() - 0.5) * s.rest_size[1]
+        pp = self.params.passing
+        cx, cy = pp.centre_A if s.side == "A" else pp.centre_B
+        r = pp.spread_median * math.exp(pp.spread_sigma * rng.gauss(0.0, 1.0))
+        a = rng.uniform(-_PI, _PI)
+        self.pass_x, self.pass_y = cx + r * _cos(a), cy + r * _sin(a)
+
+    # --------------------------------------------------------------- outputs
+    @property
+    def position(self) -> tuple[float, float, float]:
+        """Hand position (m, table frame)."""
+        return (self.x, self.y, self.z)
+
+    @property
+    def velocity(self) -> tuple[float, float, float]:
+        """Hand velocity (m/s, table frame)."""
+        return (self.v * _cos(self.phi), self.v * _sin(self.phi), self.z_dot)
+
+    def goal_position(self, per: Perception) -> tuple[float, float]:
+        """Where the current sub-goal is (m, table frame)."""
+        g = self.goal
+        if g == Goal.PICKUP:
+            return per.disc_x, per.disc_y
+        if g == Goal.TARGET:
+            return per.target_x, per.target_y
+        if g == Goal.PASS:
+            return self.pass_x, self.pass_y
+        return self.rest_x, self.rest_y
+
+    def reanchor(self, x: float, y: float, z: float | None = None) -> None:
+        """Move the model's hand to where the real hand is (a bridge held it back)."""
+        self.x, self.y = x, y
+        if z is not None:
+            self.z = z
+
+    # ---------------------------------------------------------- the dynamics
+    def _decide(self, per: Perception) -> int:
+        """Affordance loop: advance eq 8 for the live decision and return the sub-goal."""
+        p = self.params.decision
+        dt = self.dt
+        disc = per.disc
+        if disc == Disc.MINE:
+            self.t_free = 0.0
+            if not self._held:  # just picked up: eq 10 is set by this trial's target
+                self._held = True
+                d_p = _hypot(per.target_x - self.rest_x, per.target_y - self.rest_y)
+                self.alpha_p = decision.alpha_pass(d_p, p) if per.coactor_present else (
+                    (p.sigma_p - d_p / p.R_max) * p.delta_p)  # dynamic reach when alone
+            if self.releasing:
+                return Goal.REST
+            if per.passed_to_me or not per.coactor_present:
+                return Goal.TARGET  # never pass a received disc back; never pass to nobody
+            g = self.rng.gauss(0.0, 1.0) if p.noise else 0.0
+            self.x_p = decision.integrate(self.x_p, self.alpha_p, dt, p, g)
+            return Goal.PASS if self.x_p > 0.0 else Goal.TARGET
+        self._held = False
+        if disc == Disc.FREE and not (per.passed_by_me and per.coactor_present):
+            self.t_free += dt
+            alone = not per.coactor_present
+            if alone or per.coactor_known:
+                d_s = _hypot(per.disc_x - self.x, per.disc_y - self.y)
+                d_sc = None if alone else _hypot(per.disc_x - per.co_x, per.disc_y - per.co_y)
+                self.alpha_s = decision.alpha_pick(d_s, d_sc, p, alone) + p.impatience * self.t_free
+                g = self.rng.gauss(0.0, 1.0) if p.noise else 0.0
+                self.x_s = decision.integrate(self.x_s, self.alpha_s, dt, p, g)
+            # A co-actor present but unseen (stale tracker): hold the current mode, do
+            # not decide on a hand position we no longer know.
+            return Goal.PICKUP if self.x_s < 0.0 else Goal.REST
+        self.t_free = 0.0
+        return Goal.REST
+
+    def _set_goal(self, goal: int, per: Perception) -> None:
+        self.goal = goal
+        gx, gy = self.goal_position(per)
+        theta_g = _atan2(gy - self.y, gx - self.x)
+        if self.params.heading.reset_on_subgoal:
+            self.phi, self.phi_dot = theta_g, 0.0
+        nz = self.params.noise
+        self.gain = 1.0 + nz.gain_jitter * self.rng.gauss(0.0, 1.0) if nz.gain_jitter else 1.0
+        if self.record_submovements:
+            sm = self._current
+            if sm is not None:
+                prev = sm.goal
+                sm.achieved = (sm.arrived if prev == Goal.REST else
+                               per.disc == Disc.MINE if prev == Goal.PICKUP else
+                               self.releasing if prev == Goal.PASS else
+                               per.disc == Disc.ABSENT)
+                self._close_submovement()
+            self._current = SubMovement(goal, self.t, abs(wrap(self.phi - theta_g)),
+                                        t_peak=self.t, v_peak=self.v,
+                                        chord=_hypot(gx - self.x, gy - self.y))
+
+    def _close_submovement(self) -> None:
+        sm = self._current
+        if sm is not None:
+            if not sm.arrived:
+                sm.t_end = self.t
+            self.submovements.append(sm)
+            self._current = None
+
+    def step(self, per: Perception) -> None:
+        """Advance the hand and its decisions by one fixed step ``dt`` (s)."""
+        goal = self._decide(per)
+        if goal != self.goal:
+            self._set_goal(goal, per)
+        prm = self.params
+        hp, sp = prm.heading, prm.speed
+        dt = self.dt
+        x, y, phi = self.x, self.y, self.phi
+
+        gx, gy = self.goal_position(per)
+        dx, dy = gx - x, gy - y
+        d_g = _hypot(dx, dy)
+        # Eq 6, goal term (inlined from heading.goal_term: this is the hot path).
+        e = phi - _atan2(dy, dx) if d_g > 1e-9 else 0.0
+        if e > _PI or e <= -_PI:
+            e = wrap(e)
+        acc = -hp.b_g * self.phi_dot - hp.k_g * e * (_exp(-hp.c1 * d_g) + hp.c2)
+        closing = 0.0
+        d_o = math.inf
+        if per.coactor_present and per.coactor_known:
+            ox, oy = per.co_x - x, per.co_y - y
+            d_o = _hypot(ox, oy)
+            if d_o > 1e-9:
+                # Eq 6, obstacle term with exp(-c4 d) (the paper's exp(+c4 d) is a typo).
+                eo = phi - _atan2(oy, ox)
+                if eo > _PI or eo <= -_PI:
+                    eo = wrap(eo)
+                acc += hp.k_o * eo * _exp(-hp.c3 * abs(eo) - hp.c4 * d_o)
+                closing = -(ox * per.co_vx + oy * per.co_vy) / d_o  # obstacle's approach speed
+        # Eq 7 with the Discussion's slowing term (speed.target_speed, inlined).
+        v_star = sp.C_v * self.gain * (1.0 - _exp(-d_g))
+        if closing > 0.0 and sp.obstacle_slowing:
+            s = 1.0 - sp.k_vo * closing * _exp(-sp.c_vo * d_o)
+            v_star *= s if s > 0.0 else 0.0
+        vdd = -sp.b_v * self.v_dot - sp.k_v * (self.v - v_star)
+
+        nz = prm.noise
+        phi_dot = self.phi_dot + acc * dt
+        v_dot = self.v_dot + vdd * dt
+        if nz.heading_noise or nz.speed_noise:
+            g = self.rng.gauss
+            sq = _sqrt(dt)
+            phi_dot += nz.heading_noise * sq * g(0.0, 1.0)
+            v_dot += nz.speed_noise * sq * g(0.0, 1.0)
+        v = self.v + v_dot * dt
+        if v < 0.0:  # a speed, not a velocity: the hand does not back up
+            v, v_dot = 0.0, max(v_dot, 0.0)
+        phi += phi_dot * dt
+        if phi > _PI or phi <= -_PI:
+            phi = wrap(phi)
+        step_len = v * dt
+        self.x = x + step_len * _cos(phi)
+        self.y = y + step_len * _sin(phi)
+        self.phi, self.phi_dot, self.v, self.v_dot = phi, phi_dot, v, v_dot
+
+        # Pass release: lift the hand near the pass location; stay lifted until clear.
+        pp = prm.passing
+        if self.goal == Goal.PASS and d_g <= pp.release_distance and not self.releasing:
+            self.releasing = True
+            self.release_x, self.release_y = x, y
+            self.passes += 1
+        if self.releasing and _hypot(x - self.release_x, y - self.release_y) > pp.clearance:
+            self.releasing = False
+        z_target = pp.lift_height if self.releasing else 0.0
+        self.z_dot = (z_target - self.z) / pp.lift_tau
+        self.z += self.z_dot * dt
+        self.t += dt
+
+        sm = self._current
+        if sm is not None:
+            sm.path_length += step_len
+            if v > sm.v_peak:
+                sm.v_peak, sm.t_peak = v, self.t
+            if not sm.arrived and d_g < prm.arrive_distance:
+                sm.arrived, sm.t_end = True, self.t
+
+    def finish(self) -> None:
+        """Close the sub-movement in progress (end of a session)."""
+        self._close_submovement()

@@ -1,0 +1,124 @@
+"""Every parameter of a pick-and-place hand model, as typed frozen dataclasses.
+
+The same structure parameterises PAPAc and the simulated human co-actor (which adds
+perception delay and noise).  Defaults are PAPAc's hand-scale values; where they depart
+from the paper's or Fajen & Warren's numbers the field's ``source`` says why.  Loading
+and validation live in :mod:`papac_net.config`; docs/parameters.md is generated from here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from papac_net.config import ConfigError, param
+
+FW = "Fajen & Warren 2003 form; retuned for hand scale (docs/fidelity.md)"
+CAL = "calibrated on the 2 x 150 protocol (docs/fidelity.md)"
+
+
+@dataclass(frozen=True, slots=True)
+class HeadingParams:
+    """Eq 6: heading dynamics, goal attraction and obstacle repulsion."""
+
+    b_g: float = param(14.0, "1/s", FW, "positive", "damping on turning rate")
+    k_g: float = param(70.0, "1/s^2", FW, "positive", "goal stiffness")
+    c1: float = param(0.4, "1/m", "Fajen & Warren 2003", "nonneg", "goal-distance decay of stiffness")
+    c2: float = param(0.4, "1", "Fajen & Warren 2003", "positive", "stiffness floor (turning never stops)")
+    k_o: float = param(60.0, "1/s^2", FW, "nonneg", "obstacle repulsion stiffness")
+    c3: float = param(4.0, "1/rad", FW, "nonneg", "angular decay of repulsion")
+    c4: float = param(12.0, "1/m", "sign fixed (paper prints exp(+c4 d), a typo); hand-scale value", "nonneg", "distance decay of repulsion, exp(-c4 d)")
+    reset_on_subgoal: bool = param(False, "", "paper: off, to keep trajectories smooth", doc="snap heading to the new goal at sub-goal changes")
+
+
+@dataclass(frozen=True, slots=True)
+class SpeedParams:
+    """Eq 7: speed dynamics, plus the Discussion's slowing near a moving obstacle."""
+
+    b_v: float = param(40.0, "1/s", CAL, "positive", "damping on speed change")
+    k_v: float = param(400.0, "1/s^2", CAL, "positive", "speed stiffness")
+    C_v: float = param(2.6, "m/s", CAL, "positive", "speed scale C_v in C_v (1 - exp(-d_g))")
+    obstacle_slowing: bool = param(True, "", "extension from the paper's Discussion", doc="slow down while the co-actor's hand closes in")
+    k_vo: float = param(1.5, "s/m", "extension; chosen so a 1 m/s approach at 0 m stops the hand", "nonneg", "slowing per m/s of closing speed")
+    c_vo: float = param(8.0, "1/m", "extension; slowing fades over ~0.1 m", "nonneg", "distance decay of the slowing")
+
+
+@dataclass(frozen=True, slots=True)
+class DecisionParams:
+    """Eqs 8-10: affordance dynamics of the pick and the pass decisions.
+
+    Sign convention (ours, the paper leaves it open): x < 0 is the *self* mode (pick the
+    disc up / carry it to the target alone), x > 0 the *co-actor* mode (leave the disc to
+    the co-actor / pass it).  alpha > 0 therefore favours acting oneself.
+    """
+
+    tau_x: float = param(0.05, "s", "ours: eq 8 is in dimensionless time; ~0.15 s to switch", "positive", "time scale of eq 8")
+    sigma_s: float = param(1.0, "1", "eq 9", "any", "pick offset, own term")
+    delta_s: float = param(10.0, "1", CAL, "positive", "pick gain, own term")
+    R_s: float = param(0.7, "m", "human comfortable reach (paper: human-scaled)", "positive", "own reach for picking")
+    sigma_sc: float = param(1.0, "1", "eq 9", "any", "pick offset, co-actor term")
+    delta_sc: float = param(10.0, "1", CAL, "positive", "pick gain, co-actor term")
+    R_sc: float = param(0.7, "m", "human comfortable reach", "positive", "co-actor reach")
+    sigma_p: float = param(0.85, "1", CAL, "any", "pass offset")
+    delta_p: float = param(3.2, "1", CAL, "positive", "pass gain")
+    R_p: float = param(0.7, "m", "human comfortable reach (paper)", "positive", "reach for the pass decision with a co-actor")
+    R_max: float = param(1.2, "m", "dynamic reach (paper's Discussion): maximum reach when alone", "positive", "reach used when no co-actor is present")
+    impatience: float = param(0.2, "1/s", "ours: liveness, breaks the both-wait deadlock", "nonneg", "growth of alpha_s while a free disc waits")
+    noise: float = param(0.0, "1/sqrt(s)", "paper: noise optional; PAPAc runs without", "nonneg", "white-noise intensity on x")
+
+
+@dataclass(frozen=True, slots=True)
+class PassParams:
+    """Where and how a pass is made (the paper's pass locations and lift release)."""
+
+    centre_A: tuple[float, float] = param((0.33, 0.53), "m", "paper: PAPAc on side A", doc="pass cluster centre when on side A (table frame)")
+    centre_B: tuple[float, float] = param((0.33, 0.14), "m", "paper: PAPAc on side B", doc="pass cluster centre when on side B")
+    spread_median: float = param(0.03, "m", "ours; paper: log-normal variation", "positive", "median radial offset from the cluster centre")
+    spread_sigma: float = param(0.5, "1", "ours; paper: log-normal variation", "positive", "log-normal shape of the radial offset")
+    release_distance: float = param(0.05, "m", "paper: release at a fixed distance", "positive", "lift when this close to the pass location")
+    lift_height: float = param(0.06, "m", "paper: small change along z", "positive", "hand height while releasing")
+    lift_tau: float = param(0.04, "s", "ours", "positive", "time constant of the hand's z")
+    clearance: float = param(0.08, "m", "ours", "positive", "stay lifted until this far from the released disc")
+
+
+@dataclass(frozen=True, slots=True)
+class NoiseParams:
+    """Motor noise and perception delay: zero for PAPAc, set for the simulated human."""
+
+    delay_s: float = param(0.0, "s", "PAPAc: none", "nonneg", "perception-action delay")
+    heading_noise: float = param(0.0, "rad/s^1.5", "PAPAc: none", "nonneg", "white-noise intensity on the heading acceleration")
+    speed_noise: float = param(0.0, "m/s^1.5", "PAPAc: none", "nonneg", "white-noise intensity on the speed acceleration")
+    gain_jitter: float = param(0.0, "1", "PAPAc: none", "unit", "per-movement relative jitter of C_v")
+
+
+@dataclass(frozen=True, slots=True)
+class HandModelParams:
+    """One actor's complete model: PAPAc, or (with noise and delay) the simulated human."""
+
+    heading: HeadingParams = field(default_factory=HeadingParams)
+    speed: SpeedParams = field(default_factory=SpeedParams)
+    decision: DecisionParams = field(default_factory=DecisionParams)
+    passing: PassParams = field(default_factory=PassParams)
+    noise: NoiseParams = field(default_factory=NoiseParams)
+    arrive_distance: float = param(0.01, "m", "ours", "positive", "a sub-movement ends this close to its goal")
+
+
+def _human_default() -> HandModelParams:
+    return HandModelParams(
+        speed=SpeedParams(C_v=3.2),
+        decision=DecisionParams(sigma_p=0.87, noise=0.4),
+        passing=PassParams(centre_A=(0.24, 0.62), centre_B=(0.33, 0.18)),
+        noise=NoiseParams(delay_s=0.15, heading_noise=1.5, speed_noise=0.3, gain_jitter=0.1),
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class ModelParams:
+    """The whole parameter file: integrator, PAPAc and the simulated human."""
+
+    dt: float = param(0.001, "s", "issue: fixed step, default 1 ms", "positive", "integrator step")
+    agent: HandModelParams = field(default_factory=HandModelParams)
+    human: HandModelParams = field(default_factory=_human_default)
+
+    def __post_init__(self) -> None:
+        if self.dt > 0.02:
+            raise ConfigError(f"dt: must be <= 0.02 s for a stable integration, got {self.dt!r}")

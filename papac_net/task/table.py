@@ -1,0 +1,188 @@
+"""The continuous joint pick-and-place task as a state machine.
+
+It does not care who moves the hands: every :meth:`Task.step` takes the time and each
+actor's hand position, applies the rules and returns what happened.
+
+    idle --(pause over)--> free --(contact)--> held --(at target)--> idle ...
+                            ^                    |
+                            +----(lift: pass)----+
+
+- A disc appears at ``disc_x`` and a random y in ``disc_y_range``.
+- A pick-up is contact: a hand at most ``contact_height`` above the table and within
+  ``contact_radius`` of a free disc (the nearest such hand when two touch it).
+- A held disc follows its holder's hand; lifting the hand above ``contact_height``
+  releases it where it is (a pass).  It stays there until someone picks it up.
+- The trial completes when the disc's centre is within ``target_radius`` of its target.
+- Targets are balanced and shuffled within each block; sides switch between blocks.
+- A trial running longer than ``max_trial_s`` is abandoned (recorded incomplete).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+from typing import Mapping
+
+from papac_net.task.layout import Layout, Protocol
+from papac_net.task.record import TrialRecord
+
+Hand = tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """Something that happened on the table at time ``t`` (s)."""
+
+    kind: str  # block_start | trial_start | pick | pass | complete | abandon | session_end
+    t: float
+    trial: int
+    actor: str | None = None
+    x: float = 0.0
+    y: float = 0.0
+
+
+def block_sizes(total: int, blocks: int) -> list[int]:
+    """Split ``total`` trials into ``blocks`` blocks differing by at most one trial."""
+    if total < 0 or blocks < 1:
+        raise ValueError("total must be >= 0 and blocks >= 1")
+    blocks = min(blocks, total) or 1
+    base, extra = divmod(total, blocks)
+    return [base + (1 if i < extra else 0) for i in range(blocks)]
+
+
+def balanced_targets(n: int, n_targets: int, rng: random.Random) -> list[int]:
+    """``n`` target indices, each target equally often (remainder drawn at random), shuffled."""
+    full, rem = divmod(n, n_targets)
+    seq = [i for i in range(n_targets) for _ in range(full)]
+    seq += rng.sample(range(n_targets), rem)
+    rng.shuffle(seq)
+    return seq
+
+
+class Task:
+    """The authoritative table state for two actors."""
+
+    def __init__(self, layout: Layout, protocol: Protocol, actors: tuple[str, str],
+                 trials: int | None = None, seed: int = 0, path_dt: float = 0.01) -> None:
+        if len(actors) != 2 or actors[0] == actors[1]:
+            raise ValueError("the task needs two distinct actor names")
+        self.layout, self.protocol, self.actors = layout, protocol, actors
+        self.rng = random.Random(seed)
+        total = protocol.blocks * protocol.trials_per_block if trials is None else trials
+        self.schedule: list[tuple[int, int]] = []  # (block, target) per trial
+        for b, n in enumerate(block_sizes(total, protocol.blocks)):
+            self.schedule += [(b, tgt) for tgt in balanced_targets(n, len(layout.target_y), self.rng)]
+        self.trials_total = len(self.schedule)
+        self.path_dt = path_dt
+        self.records: list[TrialRecord] = []
+        self.sides: dict[str, str] = {actors[0]: "A", actors[1]: "B"}
+        self.phase = "idle"  # idle | free | held | done
+        self.block = -1
+        self.trial = -1  # index of the current (or last) trial
+        self.disc_x = self.disc_y = 0.0
+        self.target_x = self.target_y = 0.0
+        self.holder: str | None = None
+        self.passed_by: str | None = None  # who released the free disc in a pass
+        self.received = False  # the holder got the disc by a pass
+        self._t_idle_until = 0.0
+        self._next_path_t = 0.0
+        self._started = False
+
+    # ---------------------------------------------------------------- queries
+    @property
+    def current(self) -> TrialRecord | None:
+        """The record of the trial in progress, if one is."""
+        return self.records[-1] if self.records and self.phase in ("free", "held") else None
+
+    @property
+    def trials_completed(self) -> int:
+        return sum(1 for r in self.records if r.completed)
+
+    @property
+    def done(self) -> bool:
+        return self.phase == "done"
+
+    # ------------------------------------------------------------------ rules
+    def step(self, t: float, hands: Mapping[str, Hand]) -> list[Event]:
+        """Apply the rules at time ``t`` (s) given each actor's hand (m); return events."""
+        if not self._started:
+            self._started = True
+            self._t_idle_until = t
+        phase = self.phase
+        if phase == "done":
+            return []
+        if phase == "idle":
+            return self._maybe_start(t) if t >= self._t_idle_until else []
+        events: list[Event] = []
+        lay = self.layout
+        rec = self.records[-1]
+        if t >= self._next_path_t:
+            self._next_path_t = t + self.path_dt
+            for a, h in hands.items():
+                rec.paths.setdefault(a, []).append((t, h[0], h[1], h[2]))
+        if phase == "free":
+            best, best_d = None, lay.contact_radius
+            for a, (hx, hy, hz) in hands.items():
+                if hz <= lay.contact_height:
+                    d = math.hypot(hx - self.disc_x, hy - self.disc_y)
+                    if d <= best_d:
+                        best, best_d = a, d
+            if best is not None:
+                self.received = self.passed_by is not None and self.passed_by != best
+                self.holder, self.passed_by, self.phase = best, None, "held"
+                rec.picks.append((t, best))
+                if rec.first_picker is None:
+                    rec.first_picker, rec.t_first_pick = best, t
+                events.append(Event("pick", t, self.trial, best, self.disc_x, self.disc_y))
+        elif phase == "held":
+            hx, hy, hz = hands[self.holder]  # type: ignore[index]
+            if hz > lay.contact_height:
+                events.append(Event("pass", t, self.trial, self.holder, self.disc_x, self.disc_y))
+                rec.passes.append((t, self.holder, self.disc_x, self.disc_y))  # type: ignore[arg-type]
+                self.passed_by, self.holder, self.received, self.phase = self.holder, None, False, "free"
+            else:
+                self.disc_x, self.disc_y = hx, hy
+        if math.hypot(self.disc_x - self.target_x, self.disc_y - self.target_y) <= lay.target_radius:
+            rec.completed, rec.completed_by, rec.t_end = True, self.holder or self.passed_by, t
+            events.append(Event("complete", t, self.trial, rec.completed_by, self.disc_x, self.disc_y))
+            self._end_trial(t)
+        elif t - rec.t_start > self.protocol.max_trial_s:
+            rec.t_end = t
+            events.append(Event("abandon", t, self.trial, None, self.disc_x, self.disc_y))
+            self._end_trial(t)
+        if self.phase == "done":
+            events.append(Event("session_end", t, self.trial))
+        return events
+
+    def _end_trial(self, t: float) -> None:
+        self.holder, self.passed_by, self.received = None, None, False
+        self.phase = "done" if self.trial + 1 >= self.trials_total else "idle"
+        self._t_idle_until = t + self.protocol.inter_trial_s
+
+    def _maybe_start(self, t: float) -> list[Event]:
+        if self.trial + 1 >= self.trials_total:
+            self.phase = "done"
+            return [Event("session_end", t, self.trial)]
+        events: list[Event] = []
+        block, target = self.schedule[self.trial + 1]
+        if block != self.block:
+            if self.block >= 0 and self.protocol.switch_sides:
+                a, b = self.actors
+                self.sides = {a: self.sides[b], b: self.sides[a]}
+            self.block = block
+            events.append(Event("block_start", t, self.trial + 1))
+            if self.protocol.block_pause_s > 0 and self.trial >= 0:
+                # The actors walk round the table before the block's first disc appears.
+                self._t_idle_until = t + self.protocol.block_pause_s
+                return events
+        self.trial += 1
+        lo, hi = self.layout.disc_y_range
+        self.disc_x, self.disc_y = self.layout.disc_x, self.rng.uniform(lo, hi)
+        self.target_x, self.target_y = self.layout.target(target)
+        self.holder, self.passed_by, self.received = None, None, False
+        self.phase = "free"
+        self.records.append(TrialRecord(self.trial, block, target, self.disc_y, dict(self.sides), t))
+        self._next_path_t = t
+        events.append(Event("trial_start", t, self.trial, None, self.disc_x, self.disc_y))
+        return events
