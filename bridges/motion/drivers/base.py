@@ -1,0 +1,96 @@
+"""The interface every arm driver of the motion bridge implements.
+
+The bridge owns the clock.  Once per control period it hands the driver one Cartesian
+setpoint of the tool point and reads back where the tool point is:
+
+    driver.start()
+    try:
+        while running:                      # every driver.period_s seconds
+            driver.command(p, v, a)         # setpoint for the end of this period
+            x = driver.actual()             # measured tool point
+    finally:
+        driver.stop()
+
+Frame: the table frame (metres): x along the table's length with the origin at its
+centre, y across (0 at side A's edge, 0.836 at side B's), z up from the table top.  A
+driver converts to and from its robot's base frame itself, so the bridge never sees one.
+The tool's orientation is the driver's business (the agent only has a hand position);
+the drivers here keep the tool pointing down.
+
+Contract:
+
+* ``command`` returns promptly (well under ``period_s``) and never sleeps: pacing is
+  the caller's.  A simulated driver advances its simulation by exactly one period per
+  call, so it runs in real time when the caller does, and faster in tests.
+* ``command`` raises ``ValueError`` for a malformed setpoint (not three finite
+  numbers) and leaves the driver's state unchanged; it raises ``DriverError`` when the
+  arm cannot take commands (not started, stopped, faulted, connection lost).
+* A setpoint the arm cannot reach is not an error: the driver does its best (nearest
+  reachable point, within its joint and speed limits) and ``actual`` shows the result.
+* ``stop`` is idempotent and safe to call from a ``finally`` even after a failed
+  ``start``.
+
+See docs/drivers.md for how a real arm (UR RTDE, Franka) fits behind this.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol, Sequence, runtime_checkable
+
+Vec3 = tuple[float, float, float]
+
+
+class DriverError(RuntimeError):
+    """The arm cannot take commands: not started, stopped, faulted or disconnected."""
+
+
+@runtime_checkable
+class Driver(Protocol):
+    """An arm that follows a Cartesian tool-point setpoint in the table frame."""
+
+    name: str
+    """Short human-readable identifier, e.g. ``"sim_arm:A"`` or ``"ur_rtde:192.168.1.10"``."""
+
+    period_s: float
+    """Control period (s) the driver expects ``command`` at; the bridge loops at this rate."""
+
+    def start(self) -> None:
+        """Connect and make the arm ready to follow commands (blocking, may take seconds).
+
+        After ``start`` the arm holds its current pose until the first ``command``.
+        """
+        ...
+
+    def command(self, p: Sequence[float], v: Sequence[float], a: Sequence[float]) -> None:
+        """Send one setpoint: where the tool point should be at the end of this period.
+
+        ``p`` position (m), ``v`` velocity (m/s), ``a`` acceleration (m/s^2) of the tool
+        point, table frame, each three finite numbers.  ``v`` and ``a`` are the
+        derivatives of the same smooth trajectory ``p`` comes from (the bridge's ruckig
+        output); drivers whose robot takes only positions may ignore them.
+        Called once per ``period_s``.
+        """
+        ...
+
+    def actual(self) -> Vec3:
+        """Measured tool-point position (m, table frame), the latest the arm reported."""
+        ...
+
+    def stop(self) -> None:
+        """Bring the arm to rest and release it (idempotent)."""
+        ...
+
+
+def check_vec3(name: str, value: Sequence[float]) -> Vec3:
+    """``value`` as a tuple of three finite floats, or ``ValueError`` naming ``name``.
+
+    For drivers to validate a setpoint before touching any state.
+    """
+    try:
+        x, y, z = (float(c) for c in value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected three numbers, got {value!r}") from exc
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        raise ValueError(f"{name}: not finite: {value!r}")
+    return (x, y, z)
