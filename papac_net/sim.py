@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import statistics
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Protocol
 
 from papac_net.model import Disc, HandAgent, ModelParams, Perception, Seat, SimulatedHuman, SubMovement
 from papac_net.task import Task, TaskConfig, TrialRecord
@@ -42,8 +42,14 @@ class SimResult:
     sim_time_s: float = 0.0
 
 
-def fill_perception(per: Perception, me: str, other: HandAgent, task: Task, present: bool = True) -> None:
-    """Turn the task state into what ``me`` perceives (the co-actor's hand is ``other``)."""
+def fill_perception(per: Perception, me: str, task: "TaskLike", co: tuple[float, float, float, float] | None,
+                    present: bool = True) -> None:
+    """Turn the task state into what ``me`` perceives.
+
+    ``task`` is a :class:`~papac_net.task.Task` or anything with its state attributes
+    (the agent node's view of ``task/state``); ``co`` is the co-actor's hand (x, y, vx,
+    vy) in m and m/s, or None when unknown (a stale tracker).
+    """
     phase = task.phase
     if phase == "free":
         per.disc = Disc.FREE
@@ -55,10 +61,26 @@ def fill_perception(per: Perception, me: str, other: HandAgent, task: Task, pres
     per.passed_by_me = task.passed_by == me
     per.passed_to_me = task.received and task.holder == me
     per.target_x, per.target_y = task.target_x, task.target_y
-    per.coactor_present = per.coactor_known = present
-    per.co_x, per.co_y = other.x, other.y
-    c, s = math.cos(other.phi), math.sin(other.phi)
-    per.co_vx, per.co_vy = other.v * c, other.v * s
+    per.coactor_present = present
+    per.coactor_known = present and co is not None
+    if co is not None:
+        per.co_x, per.co_y, per.co_vx, per.co_vy = co
+
+
+class TaskLike(Protocol):
+    phase: str
+    disc_x: float
+    disc_y: float
+    holder: str | None
+    passed_by: str | None
+    received: bool
+    target_x: float
+    target_y: float
+
+
+def hand_of(h: HandAgent) -> tuple[float, float, float, float]:
+    """A hand model's (x, y, vx, vy), as another hand perceives it (m, m/s)."""
+    return (h.x, h.y, h.v * math.cos(h.phi), h.v * math.sin(h.phi))
 
 
 def seat_for(task: Task, actor: str) -> Seat:
@@ -108,8 +130,8 @@ def run_sim(params: ModelParams, task_cfg: TaskConfig, trials: int | None = None
                     ended += 1
                     if progress is not None:
                         progress(ended)
-        fill_perception(per_a, AGENT, other, task)
-        fill_perception(per_o, PARTNER, agent, task)
+        fill_perception(per_a, AGENT, task, hand_of(other))
+        fill_perception(per_o, PARTNER, task, hand_of(agent))
         agent.step(per_a)
         other.step(per_o)
         step_count += 1

@@ -4,7 +4,7 @@ import dataclasses
 import math
 
 from papac_net.model import Disc, Goal, HandAgent, ModelParams, Perception, Seat
-from papac_net.sim import fill_perception, seat_for
+from papac_net.sim import fill_perception, hand_of, seat_for
 from papac_net.task import Layout, Protocol, Task
 
 P = ModelParams()
@@ -32,7 +32,7 @@ def _solo_or_paired(present: bool, trials=10, targets=None, seed=0, layout=Layou
                 other.seat(seat_for(task, "other"), place_at_rest=True)
             if e.kind == "trial_start":
                 agent.new_trial()
-        fill_perception(per, "papac", other, task, present=present)
+        fill_perception(per, "papac", task, hand_of(other), present=present)
         agent.step(per)
         t += P.dt
     return task, agent

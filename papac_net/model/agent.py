@@ -19,6 +19,8 @@ import random
 from dataclasses import dataclass, field
 from enum import IntEnum
 
+import numpy as np
+
 from papac_net.model import decision
 from papac_net.model.angles import wrap
 from papac_net.model.params import HandModelParams
@@ -128,10 +130,21 @@ class HandAgent:
     submovements: list[SubMovement] = field(default_factory=list)
     _held: bool = False
     _current: SubMovement | None = None
-    rng: random.Random = field(init=False)
+    rng: random.Random = field(init=False)  # trial-level draws: rest and pass locations
+    _noise: np.random.Generator = field(init=False)  # per-step white noise, drawn in blocks
+    _gbuf: list[float] = field(init=False)
 
     def __post_init__(self) -> None:
         self.rng = random.Random(self.seed)
+        self._noise = np.random.default_rng(self.seed)
+        self._gbuf = []
+
+    def _gauss(self) -> float:
+        """A standard normal draw (blocks from numpy: ~20x cheaper per draw than random.gauss)."""
+        buf = self._gbuf
+        if not buf:
+            buf.extend(self._noise.standard_normal(4096).tolist())
+        return buf.pop()
 
     # ------------------------------------------------------------------ setup
     def seat(self, seat: Seat, place_at_rest: bool = False) -> None:
@@ -203,7 +216,7 @@ class HandAgent:
                 return Goal.REST
             if per.passed_to_me or not per.coactor_present:
                 return Goal.TARGET  # never pass a received disc back; never pass to nobody
-            g = self.rng.gauss(0.0, 1.0) if p.noise else 0.0
+            g = self._gauss() if p.noise else 0.0
             self.x_p = decision.integrate(self.x_p, self.alpha_p, dt, p, g)
             return Goal.PASS if self.x_p > 0.0 else Goal.TARGET
         self._held = False
@@ -214,7 +227,7 @@ class HandAgent:
                 d_s = _hypot(per.disc_x - self.x, per.disc_y - self.y)
                 d_sc = None if alone else _hypot(per.disc_x - per.co_x, per.disc_y - per.co_y)
                 self.alpha_s = decision.alpha_pick(d_s, d_sc, p, alone) + p.impatience * self.t_free
-                g = self.rng.gauss(0.0, 1.0) if p.noise else 0.0
+                g = self._gauss() if p.noise else 0.0
                 self.x_s = decision.integrate(self.x_s, self.alpha_s, dt, p, g)
             # A co-actor present but unseen (stale tracker): hold the current mode, do
             # not decide on a hand position we no longer know.
@@ -292,10 +305,9 @@ class HandAgent:
         phi_dot = self.phi_dot + acc * dt
         v_dot = self.v_dot + vdd * dt
         if nz.heading_noise or nz.speed_noise:
-            g = self.rng.gauss
             sq = _sqrt(dt)
-            phi_dot += nz.heading_noise * sq * g(0.0, 1.0)
-            v_dot += nz.speed_noise * sq * g(0.0, 1.0)
+            phi_dot += nz.heading_noise * sq * self._gauss()
+            v_dot += nz.speed_noise * sq * self._gauss()
         v = self.v + v_dot * dt
         if v < 0.0:  # a speed, not a velocity: the hand does not back up
             v, v_dot = 0.0, max(v_dot, 0.0)

@@ -31,14 +31,13 @@ _snapshot = attrgetter(*_FIELDS)
 class SimulatedHuman(HandAgent):
     """A HandAgent that perceives through a delay line."""
 
-    __slots__ = ("_line", "_delay_steps", "_seen")
+    __slots__ = ("_line", "_delay_steps")
 
     def __init__(self, params: HandModelParams, dt: float = 0.001, seed: int = 0,
                  record_submovements: bool = False) -> None:
         super().__init__(params, dt=dt, seed=seed, record_submovements=record_submovements)
         self._delay_steps = int(round(params.noise.delay_s / dt))
-        self._line: deque[tuple] = deque()
-        self._seen = Perception()
+        self._line: deque[Perception] = deque()
 
     def step(self, per: Perception) -> None:
         """Record what is true now; act on what was true ``delay_s`` ago."""
@@ -46,13 +45,6 @@ class SimulatedHuman(HandAgent):
             HandAgent.step(self, per)
             return
         line = self._line
-        line.append(_snapshot(per))
-        if len(line) <= self._delay_steps:
-            # Nothing old enough seen yet: the person has not taken the scene in.
-            snapshot = line[0]
-        else:
-            snapshot = line.popleft()
-        seen = self._seen
-        for name, value in zip(_FIELDS, snapshot):
-            setattr(seen, name, value)
-        HandAgent.step(self, seen)
+        line.append(Perception(*_snapshot(per)))  # a copy: the caller reuses ``per``
+        # Until the line is full the person acts on the oldest scene it has taken in.
+        HandAgent.step(self, line.popleft() if len(line) > self._delay_steps else line[0])

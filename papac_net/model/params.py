@@ -58,8 +58,8 @@ class DecisionParams:
     sigma_sc: float = param(1.0, "1", "eq 9", "any", "pick offset, co-actor term")
     delta_sc: float = param(10.0, "1", CAL, "positive", "pick gain, co-actor term")
     R_sc: float = param(0.7, "m", "human comfortable reach", "positive", "co-actor reach")
-    sigma_p: float = param(0.85, "1", CAL, "any", "pass offset")
-    delta_p: float = param(3.2, "1", CAL, "positive", "pass gain")
+    sigma_p: float = param(0.895, "1", CAL, "any", "pass offset")
+    delta_p: float = param(6.0, "1", CAL, "positive", "pass gain")
     R_p: float = param(0.7, "m", "human comfortable reach (paper)", "positive", "reach for the pass decision with a co-actor")
     R_max: float = param(1.2, "m", "dynamic reach (paper's Discussion): maximum reach when alone", "positive", "reach used when no co-actor is present")
     impatience: float = param(0.2, "1/s", "ours: liveness, breaks the both-wait deadlock", "nonneg", "growth of alpha_s while a free disc waits")
@@ -105,7 +105,7 @@ class HandModelParams:
 def _human_default() -> HandModelParams:
     return HandModelParams(
         speed=SpeedParams(C_v=3.2),
-        decision=DecisionParams(sigma_p=0.87, noise=0.4),
+        decision=DecisionParams(noise=0.4),
         passing=PassParams(centre_A=(0.24, 0.62), centre_B=(0.33, 0.18)),
         noise=NoiseParams(delay_s=0.15, heading_noise=1.5, speed_noise=0.3, gain_jitter=0.1),
     )

@@ -1,0 +1,1 @@
+"""Tracker sources, one module each, behind the interface in ``base.py``."""

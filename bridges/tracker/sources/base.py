@@ -1,0 +1,57 @@
+"""The tracker source interface: where the co-actor's hand positions come from.
+
+A source is polled by the tracker bridge's loop; it returns the samples that became due
+since the last poll.  Positions are in the table frame (m), velocities in m/s; a source
+whose device reports in another frame converts before returning.  Sources that need to
+see the world (the simulated human reacts to the disc and the agent's hand) get a
+:class:`World` view that the bridge keeps up to date from the network.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class Sample:
+    """One hand sample of one actor."""
+
+    actor: str
+    p: Vec3  # m, table frame
+    vel: Vec3 | None = None  # m/s, table frame, if the device measures it
+
+
+@dataclass(slots=True)
+class World:
+    """What the bridge knows of the table (from ``task/state`` and the agent's hand)."""
+
+    phase: str = "idle"
+    trial: int = -1
+    block: int = -1
+    disc_x: float = 0.0
+    disc_y: float = 0.0
+    holder: str | None = None
+    passed_by: str | None = None
+    received: bool = False
+    target_x: float = 0.0
+    target_y: float = 0.0
+    sides: dict[str, str] = field(default_factory=dict)
+    agent_hand: tuple[float, float, float, float] | None = None  # x, y, vx, vy; None if unknown
+    agent_present: bool = False
+
+
+class TrackerSource(Protocol):
+    """A stream of hand samples.  ``poll`` never blocks and never raises on bad input."""
+
+    name: str
+
+    def poll(self, now: float, world: World) -> list[Sample]:
+        """Samples due at monotonic time ``now`` (s)."""
+        ...
+
+    def close(self) -> None:
+        """Release devices, sockets and threads (idempotent)."""
+        ...

@@ -1,0 +1,70 @@
+"""Replay a recorded file of hand samples at its original timing.
+
+The file is CSV with a header naming at least ``t_s``, ``actor``, ``x_m``, ``y_m`` and
+``z_m`` (``papac sim --out`` writes ``paths.csv`` in this form, with an extra ``trial``
+column).  Rows must be in time order per file; the first row's time is the start.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+from bridges.tracker.sources.base import Sample, World
+
+REQUIRED = ("t_s", "actor", "x_m", "y_m", "z_m")
+
+
+class ReplaySource:
+    """Samples from a file, released when their (relative) time has come."""
+
+    name = "replay"
+
+    def __init__(self, path: str | Path, actor: str | None = None, loop: bool = False,
+                 rename_to: str | None = None) -> None:
+        """``actor``: replay only this actor's rows; ``rename_to``: publish them under this name."""
+        self.rows: list[tuple[float, Sample]] = []
+        with Path(path).open(newline="") as fh:
+            reader = csv.DictReader(fh)
+            missing = [c for c in REQUIRED if c not in (reader.fieldnames or [])]
+            if missing:
+                raise ValueError(f"{path}: missing column(s) {', '.join(missing)}")
+            for i, row in enumerate(reader, start=2):
+                if actor is not None and row["actor"] != actor:
+                    continue
+                try:
+                    t = float(row["t_s"])
+                    p = (float(row["x_m"]), float(row["y_m"]), float(row["z_m"]))
+                except ValueError:
+                    raise ValueError(f"{path}:{i}: not a number in {row}") from None
+                if not all(math.isfinite(v) for v in (t, *p)):
+                    raise ValueError(f"{path}:{i}: non-finite value")
+                if self.rows and t < self.rows[-1][0]:
+                    raise ValueError(f"{path}:{i}: time goes backwards ({t} after {self.rows[-1][0]})")
+                self.rows.append((t, Sample(rename_to or row["actor"], p)))
+        if not self.rows:
+            raise ValueError(f"{path}: no samples" + (f" for actor {actor!r}" if actor else ""))
+        self.loop = loop
+        self._t0_file = self.rows[0][0]
+        self._t0: float | None = None
+        self._i = 0
+
+    @property
+    def finished(self) -> bool:
+        return not self.loop and self._i >= len(self.rows)
+
+    def poll(self, now: float, world: World) -> list[Sample]:
+        if self._t0 is None:
+            self._t0 = now
+        out: list[Sample] = []
+        elapsed = now - self._t0
+        while self._i < len(self.rows) and self.rows[self._i][0] - self._t0_file <= elapsed:
+            out.append(self.rows[self._i][1])
+            self._i += 1
+        if self._i >= len(self.rows) and self.loop:
+            self._i, self._t0 = 0, now
+        return out
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,83 @@
+"""Tracker sources: replay timing, OSC from python-osc's own client, the simulated human."""
+
+import time
+
+import pytest
+from pythonosc.udp_client import SimpleUDPClient
+
+from bridges.tracker.sources.base import World
+from bridges.tracker.sources.osc import OscSource
+from bridges.tracker.sources.replay import ReplaySource
+from bridges.tracker.sources.sim import SimHumanSource
+from papac_net.model import ModelParams
+from papac_net.task import Layout
+
+
+def test_replay_releases_samples_at_their_original_timing(tmp_path):
+    f = tmp_path / "paths.csv"
+    f.write_text("trial,actor,t_s,x_m,y_m,z_m\n"
+                 "0,human,10.00,0.1,0.2,0.0\n0,papac,10.00,0.5,0.5,0.0\n"
+                 "0,human,10.50,0.2,0.2,0.0\n0,human,11.00,0.3,0.2,0.0\n")
+    src = ReplaySource(f, actor="human")
+    w = World()
+    assert [s.p[0] for s in src.poll(100.0, w)] == [0.1]
+    assert src.poll(100.49, w) == []
+    assert [s.p[0] for s in src.poll(100.5, w)] == [0.2]
+    assert [s.p[0] for s in src.poll(101.2, w)] == [0.3] and src.finished
+
+
+@pytest.mark.parametrize("text, match", [
+    ("t_s,actor,x_m\n1,a,0\n", "missing column"),
+    ("t_s,actor,x_m,y_m,z_m\n1,a,0,zero,0\n", "not a number"),
+    ("t_s,actor,x_m,y_m,z_m\n2,a,0,0,0\n1,a,0,0,0\n", "backwards"),
+    ("t_s,actor,x_m,y_m,z_m\n1,a,nan,0,0\n", "non-finite"),
+])
+def test_replay_refuses_bad_files_clearly(tmp_path, text, match):
+    f = tmp_path / "bad.csv"
+    f.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        ReplaySource(f)
+
+
+def _drain(src, n, timeout=2.0):
+    got, t0 = [], time.monotonic()
+    while len(got) < n and time.monotonic() - t0 < timeout:
+        got += src.poll(time.monotonic(), World())
+        time.sleep(0.005)
+    return got
+
+
+def test_osc_source_takes_python_osc_messages_and_counts_garbage():
+    src = OscSource("127.0.0.1", 0)
+    try:
+        client = SimpleUDPClient(*src.address)
+        client.send_message("/papac/human/hand", [0.1, 0.2, 0.0])
+        client.send_message("/papac/human/hand", [0.3, 0.2, 0.01, 1.0, 0.0, 0.0])
+        client.send_message("/papac/human/hand", [0.1, 0.2])  # arity
+        client.send_message("/papac/human/hand", ["x", 0.2, 0.0])  # type
+        client.send_message("/papac/human/hand", [float("nan"), 0.2, 0.0])  # value
+        client.send_message("/papac/human/hand", [1e6, 0.2, 0.0])  # absurd
+        client.send_message("/other/thing", [0.0, 0.0, 0.0])  # address
+        got = _drain(src, 2)
+        time.sleep(0.1)
+        # OSC floats are 32-bit.
+        assert [s.p for s in got] == [pytest.approx((0.1, 0.2, 0.0)), pytest.approx((0.3, 0.2, 0.01))]
+        assert got[1].vel == (1.0, 0.0, 0.0) and all(s.actor == "human" for s in got)
+        assert dict(src.rejected) == {"arity": 1, "type": 1, "value": 2, "address": 1}
+    finally:
+        src.close()
+
+
+def test_sim_source_reports_at_its_rate_and_reaches_for_a_free_disc():
+    src = SimHumanSource("human", ModelParams(), Layout(), seed=1, rate_hz=100.0)
+    w = World(phase="free", trial=0, disc_x=-0.6, disc_y=0.5, target_x=0.6, target_y=0.75,
+              sides={"human": "B", "papac": "A"}, agent_hand=(0.3, 0.15, 0.0, 0.0), agent_present=True)
+    samples, t = [], 1000.0
+    for _ in range(1500):  # 1.5 s of wall clock, polled every ms
+        t += 0.001
+        samples += src.poll(t, w)
+    assert 140 <= len(samples) <= 160  # 100 Hz
+    start, end = samples[0].p, samples[-1].p
+    d0 = ((start[0] + 0.6) ** 2 + (start[1] - 0.5) ** 2) ** 0.5
+    d1 = ((end[0] + 0.6) ** 2 + (end[1] - 0.5) ** 2) ** 0.5
+    assert d1 < 0.3 * d0  # the human (nearer than PAPAc) went for the disc
