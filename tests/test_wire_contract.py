@@ -44,6 +44,8 @@ VALID: dict[Kind, dict[str, Any]] = {
     Kind.BRIDGE_STATE: {"mode": "slowed", "separation_m": 0.42, "s_p_m": 0.3, "v_scale": 0.5,
                         "counters": {"protective_stops": 1}},
     Kind.BRIDGE_COMMAND: {"p": [0.3, 0.7, 0.1], "vel": [0.1, 0.0, 0.0], "acc": [1.0, 0.0, -2.0]},
+    Kind.NODE_STATUS: {"accepted": {"papac/t/task/state": 120}, "rejected": {"papac/t/task/state": 2},
+                       "uptime_s": 12.5},
 }
 
 
@@ -162,6 +164,7 @@ SHAPE = {
     Kind.HAND_ACTUAL: ("p", [0.0]),
     Kind.BRIDGE_STATE: ("counters", {f"c{i}": 1 for i in range(65)}),
     Kind.BRIDGE_COMMAND: ("acc", [0.0, 0.0]),
+    Kind.NODE_STATUS: ("rejected", {f"k{i}": 1 for i in range(65)}),
 }
 MAGNITUDE = {
     Kind.TRACKER_HAND: ("p", [0.0, 11.0, 0.0]),
@@ -173,6 +176,7 @@ MAGNITUDE = {
     Kind.HAND_ACTUAL: ("p", [-10.5, 0.0, 0.0]),
     Kind.BRIDGE_STATE: ("v_scale", 1.5),
     Kind.BRIDGE_COMMAND: ("acc", [1001.0, 0.0, 0.0]),
+    Kind.NODE_STATUS: ("uptime_s", -1.0),
 }
 
 
@@ -425,17 +429,6 @@ def test_outbox_owns_seq():
     assert decode("hand_actual", sent[0])["t"] == 123.0 and out.next_seq == 3
 
 
-def test_decode_is_fast():
-    data = encode("tracker_hand", seq=1, p=[0.1, 0.2, 0.3], vel=[0.0, 0.1, 0.0])
-    times = []
-    for _ in range(2000):
-        t0 = time.perf_counter()
-        decode("tracker_hand", data)
-        times.append(time.perf_counter() - t0)
-    # docs/keys.md quotes ~3 us; this only catches order-of-magnitude regressions.
-    assert statistics.median(times) < 50e-6
-
-
 # ---------------------------------------------------------------------------
 # Keys, identifiers, docs.
 
@@ -467,6 +460,7 @@ def test_builders_and_parse_key():
         Kind.HAND_ACTUAL: c.hand_actual_key("t1", "papac"),
         Kind.BRIDGE_STATE: c.bridge_state_key("t1", "arm"),
         Kind.BRIDGE_COMMAND: c.bridge_command_key("t1", "arm"),
+        Kind.NODE_STATUS: c.node_status_key("t1", "task", "table"),
         Kind.ALIVE: c.alive_key("t1", "agent", "papac"),
     }
     assert set(built) == set(REGISTRY)

@@ -192,6 +192,7 @@ class Kind(StrEnum):
     HAND_ACTUAL = "hand_actual"
     BRIDGE_STATE = "bridge_state"
     BRIDGE_COMMAND = "bridge_command"
+    NODE_STATUS = "node_status"
     ALIVE = "alive"
 
 
@@ -254,7 +255,12 @@ REGISTRY: dict[Kind, KeySpec] = {s.kind: s for s in (
          Field("target", _TARGET, "the current trial's target", nullable=True),
          Field("sides", MapOf(Ident(), Choice(SIDES), 16), "side each actor stands on"),
          Field("trials_completed", Int(0, INT32_MAX), "trials finished so far"),
-         Field("trials_total", Int(0, INT32_MAX), "trials in the session")),
+         Field("trials_total", Int(0, INT32_MAX), "trials in the session"),
+         Field("received", Bool(), "the holder got the disc by a pass (it carries it, never passes back)",
+               required=False),
+         Field("hands", MapOf(Ident(), _pos(), 16),
+               "each actor's hand as the task last saw it [x, y, z]; a restarted agent re-anchors here",
+               required=False)),
         max_bytes=LARGE_MAX_BYTES,
     ),
     KeySpec(
@@ -323,6 +329,15 @@ REGISTRY: dict[Kind, KeySpec] = {s.kind: s for s in (
         (Field("p", _pos(), "commanded position [x, y, z]"),
          Field("vel", VEL, "commanded velocity [vx, vy, vz]"),
          Field("acc", ACC, "commanded acceleration [ax, ay, az]")),
+    ),
+    KeySpec(
+        Kind.NODE_STATUS, "papac/<table>/status/<role>/<id>", "pub/sub", "every node, for itself",
+        "1 Hz",
+        "Health of one node: what it accepted and rejected, per key, since it started.",
+        (Field("accepted", MapOf(Text(256), COUNT, 64), "accepted payloads so far, per key"),
+         Field("rejected", MapOf(Text(256), COUNT, 64), "rejected payloads so far, per key"),
+         Field("uptime_s", Float(0.0, T_MAX_S, "s"), "time since the node started")),
+        max_bytes=LARGE_MAX_BYTES,
     ),
     KeySpec(
         Kind.ALIVE, "papac/<table>/alive/<role>/<id>", "liveliness", "every node, for itself",
@@ -418,6 +433,11 @@ def bridge_command_key(table: str, id: str) -> str:
     return key_for(Kind.BRIDGE_COMMAND, table, id=id)
 
 
+def node_status_key(table: str, role: str, id: str) -> str:
+    """``papac/<table>/status/<role>/<id>``."""
+    return key_for(Kind.NODE_STATUS, table, role=role, id=id)
+
+
 def alive_key(table: str, role: str, id: str) -> str:
     """``papac/<table>/alive/<role>/<id>`` (liveliness token)."""
     return key_for(Kind.ALIVE, table, role=role, id=id)
@@ -449,7 +469,7 @@ def parse_key(key: str) -> tuple[Kind, dict[str, str]] | None:
         m = rx.match(key)
         if m is not None:
             params = m.groupdict()
-            if kind is Kind.ALIVE and params["role"] not in ROLES:
+            if "role" in params and params["role"] not in ROLES:
                 return None
             return kind, params
     return None
