@@ -127,6 +127,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("params", help="print docs/parameters.md, generated from the code")
     p.set_defaults(fn=cmd_params)
+
+    from papac_net.nodes import agent_node, task_node
+    from papac_net import demo
+    from bridges.tracker import node as tracker_node
+    for name, mod, text in (("task", task_node, "the task peer (the table)"),
+                            ("agent", agent_node, "PAPAc as a Zenoh peer"),
+                            ("tracker-bridge", tracker_node, "publish a tracker source's hand samples"),
+                            ("demo", demo, "the whole loop, each node its own process")):
+        p = sub.add_parser(name, help=text, description=(mod.__doc__ or "").strip().splitlines()[0])
+        mod.add_args(p)
+        p.set_defaults(fn=mod.run)
     return ap
 
 

@@ -40,6 +40,7 @@ class SimResult:
     records: list[TrialRecord]
     submovements: dict[str, list[SubMovement]] = field(default_factory=dict)
     sim_time_s: float = 0.0
+    actors: tuple[str, str] = (AGENT, PARTNER)  # (agent seat, partner) names in the records
 
 
 def fill_perception(per: Perception, me: str, task: "TaskLike", co: tuple[float, float, float, float] | None,
@@ -150,6 +151,7 @@ def _movements(subs: list[SubMovement]) -> list[SubMovement]:
 def summarise(res: SimResult) -> dict[str, object]:
     """The session's figures (the JSON summary of ``papac sim``)."""
     recs = res.records
+    agent, partner = res.actors
     done = [r for r in recs if r.completed]
     picked = [r for r in recs if r.first_picker is not None]
 
@@ -161,19 +163,19 @@ def summarise(res: SimResult) -> dict[str, object]:
         return sum(1 for r in mine if any(p[1] == actor for p in r.passes)) / len(mine) if mine else math.nan
 
     durations = [r.duration for r in done if r.duration is not None]
-    moves = _movements(res.submovements.get(AGENT, []))
+    moves = _movements(res.submovements.get(agent, []))
     early = [s for s in moves if s.t_peak - s.t0 <= 0.5 * (s.t_end - s.t0)]
     curv = [s.path_length / s.chord for s in moves if s.arrived and s.chord > 0]
-    p_moves = _movements(res.submovements.get(PARTNER, []))
+    p_moves = _movements(res.submovements.get(partner, []))
     return {
         "seed": res.seed,
         "pair": res.pair,
         "trials_requested": res.trials_requested,
         "trials_completed": len(done),
-        "agent_pick_share": share(AGENT),
-        "agent_pass_rate": pass_rate(AGENT),
-        "partner_pick_share": share(PARTNER),
-        "partner_pass_rate": pass_rate(PARTNER),
+        "agent_pick_share": share(agent),
+        "agent_pass_rate": pass_rate(agent),
+        "partner_pick_share": share(partner),
+        "partner_pass_rate": pass_rate(partner),
         "trial_time_mean_s": statistics.fmean(durations) if durations else math.nan,
         "trial_time_sd_s": statistics.stdev(durations) if len(durations) > 1 else math.nan,
         "peak_speed_first_half_share": len(early) / len(moves) if moves else math.nan,

@@ -135,7 +135,8 @@ class Task:
                 if rec.first_picker is None:
                     rec.first_picker, rec.t_first_pick = best, t
                 events.append(Event("pick", t, self.trial, best, self.disc_x, self.disc_y))
-        elif phase == "held":
+        elif phase == "held" and self.holder in hands:
+            # (A holder whose hand is unknown just now keeps the disc where it was.)
             hx, hy, hz = hands[self.holder]  # type: ignore[index]
             if hz > lay.contact_height:
                 events.append(Event("pass", t, self.trial, self.holder, self.disc_x, self.disc_y))

@@ -9,8 +9,10 @@ see the world (the simulated human reacts to the disc and the agent's hand) get 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
+
+from papac_net.task.view import TaskView
 
 Vec3 = tuple[float, float, float]
 
@@ -25,20 +27,9 @@ class Sample:
 
 
 @dataclass(slots=True)
-class World:
-    """What the bridge knows of the table (from ``task/state`` and the agent's hand)."""
+class World(TaskView):
+    """What the bridge knows of the table: the task state and the agent's hand."""
 
-    phase: str = "idle"
-    trial: int = -1
-    block: int = -1
-    disc_x: float = 0.0
-    disc_y: float = 0.0
-    holder: str | None = None
-    passed_by: str | None = None
-    received: bool = False
-    target_x: float = 0.0
-    target_y: float = 0.0
-    sides: dict[str, str] = field(default_factory=dict)
     agent_hand: tuple[float, float, float, float] | None = None  # x, y, vx, vy; None if unknown
     agent_present: bool = False
 

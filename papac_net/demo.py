@@ -1,0 +1,202 @@
+"""``papac demo``: the whole loop on one machine, every node its own process.
+
+Starts the task, the agent and the simulated-human tracker bridge as separate ``papac``
+processes talking Zenoh on loopback (the task listens on a free port, the others
+connect to it), shows progress from the task's trial records, and prints the same
+results table and JSON summary as ``papac sim``.  Ctrl-C stops every child cleanly.  A
+child that dies is reported; without ``--restart`` the demo then stops the others and
+exits non-zero, with it the child is started again (up to ``--max-restarts`` times).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from papac_net.model import SubMovement
+from papac_net.sim import AGENT, SimResult, summarise
+from papac_net.nodes.task_node import record_from_json
+
+AGENT_ID, HUMAN_ID = AGENT, "human"
+
+
+def free_port() -> int:
+    """A TCP port on loopback nobody listens on now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Child:
+    """One supervised node process."""
+
+    name: str
+    argv: list[str]
+    log_path: Path
+    proc: subprocess.Popen | None = None
+    restarts: int = 0
+    log: object = field(default=None, repr=False)
+
+    def start(self) -> None:
+        self.log = self.log_path.open("ab")
+        self.proc = subprocess.Popen(self.argv, stdout=self.log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def stop(self, timeout: float = 5.0) -> None:
+        p = self.proc
+        if p is not None and p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+            try:
+                p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        if self.log is not None:
+            self.log.close()  # type: ignore[attr-defined]
+            self.log = None
+
+
+def papac_argv(*args: str) -> list[str]:
+    return [sys.executable, "-m", "papac_net.cli", *args]
+
+
+def read_records(path: Path) -> list:
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.strip():
+            out.append(record_from_json(line))
+    return out
+
+
+def read_submovements(path: Path) -> list[SubMovement]:
+    if not path.exists():
+        return []
+    return [SubMovement(**json.loads(line)) for line in path.read_text().splitlines() if line.strip()]
+
+
+def build_children(args: argparse.Namespace, run_dir: Path, port: int) -> list[Child]:
+    listen, connect = f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{port}"
+    common = ["--table", args.table]
+    task = ["task", *common, "--listen", listen, "--seed", str(args.seed), "--records", str(run_dir / "trials.jsonl"),
+            "--agent", AGENT_ID, "--actor", HUMAN_ID]
+    if args.trials is not None:
+        task += ["--trials", str(args.trials)]
+    agent = ["agent", *common, "--connect", connect, "--listen", "tcp/127.0.0.1:0", "--id", AGENT_ID,
+             "--actor", HUMAN_ID, "--seed", str(args.seed * 3 + 1), "--log-dir", str(run_dir)]
+    tracker = ["tracker-bridge", *common, "--connect", connect, "--listen", "tcp/127.0.0.1:0", "--source", "sim",
+               "--actor", HUMAN_ID, "--agent", AGENT_ID, "--seed", str(args.seed * 3 + 2)]
+    for extra in (task, agent, tracker):
+        if args.layout is not None:
+            extra += ["--layout", str(args.layout)]
+    if args.params is not None:
+        agent += ["--params", str(args.params)]
+        tracker += ["--params", str(args.params)]
+    return [Child(name, papac_argv(*argv), run_dir / f"{name}.log")
+            for name, argv in (("task", task), ("agent", agent), ("tracker", tracker))]
+
+
+def run(args: argparse.Namespace) -> int:
+    from papac_net.report import results_table
+    from papac_net.task import load_task_config
+
+    cfg = load_task_config(args.layout)
+    total = args.trials if args.trials is not None else cfg.protocol.blocks * cfg.protocol.trials_per_block
+    run_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="papac-demo-"))
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "trials.jsonl").unlink(missing_ok=True)
+    (run_dir / f"submovements-{AGENT_ID}.jsonl").unlink(missing_ok=True)
+    children = build_children(args, run_dir, free_port())
+    by_name = {ch.name: ch for ch in children}
+    print(f"papac demo: {total} trials, logs and records in {run_dir}", file=sys.stderr)
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=total, unit="trial", desc="papac demo", file=sys.stderr)
+    interrupted = False
+
+    def on_sigint(signum, frame):  # noqa: ANN001
+        nonlocal interrupted
+        interrupted = True
+
+    old = signal.signal(signal.SIGINT, on_sigint)
+    signal.signal(signal.SIGTERM, on_sigint)
+    failed: str | None = None
+    done_count = 0
+    t_start = time.monotonic()
+    try:
+        for ch in children:
+            ch.start()
+        while not interrupted:
+            time.sleep(0.2)
+            n = len(read_records(run_dir / "trials.jsonl"))
+            if bar is not None and n != done_count:
+                bar.update(n - done_count)
+            done_count = n
+            task = by_name["task"].proc
+            if task is not None and task.poll() == 0:
+                break  # the session is over
+            for ch in children:
+                rc = ch.proc.poll() if ch.proc else None
+                if rc is None:
+                    continue
+                print(f"papac demo: {ch.name} died (exit {rc}); see {ch.log_path}", file=sys.stderr)
+                if args.restart and ch.restarts < args.max_restarts:
+                    ch.restarts += 1
+                    print(f"papac demo: restarting {ch.name} ({ch.restarts}/{args.max_restarts})", file=sys.stderr)
+                    ch.stop()
+                    ch.start()
+                else:
+                    failed = ch.name
+                    break
+            if failed:
+                break
+            if args.timeout and time.monotonic() - t_start > args.timeout:
+                print(f"papac demo: timed out after {args.timeout:.0f} s", file=sys.stderr)
+                failed = "timeout"
+                break
+    finally:
+        for ch in reversed(children):
+            ch.stop()
+        signal.signal(signal.SIGINT, old)
+        if bar is not None:
+            bar.close()
+    records = read_records(run_dir / "trials.jsonl")
+    subs = read_submovements(run_dir / f"submovements-{AGENT_ID}.jsonl")
+    res = SimResult(args.seed, total, "papac-human (network)", records, {AGENT_ID: subs},
+                    time.monotonic() - t_start, actors=(AGENT_ID, HUMAN_ID))
+    summary = summarise(res)
+    summary["restarts"] = {ch.name: ch.restarts for ch in children}
+    print(results_table(summary))
+    if args.json:
+        print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
+    if interrupted:
+        return 130
+    if failed:
+        return 1
+    return 0 if summary["trials_completed"] == total else 1
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--trials", type=int, default=None, help="trials in all (default: the protocol's 2 x 150)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--table", default="demo")
+    p.add_argument("--layout", type=Path, default=None)
+    p.add_argument("--params", type=Path, default=None)
+    p.add_argument("--out", type=Path, default=None, help="run directory (records, logs); default: a temp dir")
+    p.add_argument("--json", action="store_true", help="end with one JSON line of figures")
+    p.add_argument("--restart", action="store_true", help="restart children that die")
+    p.add_argument("--max-restarts", type=int, default=5)
+    p.add_argument("--timeout", type=float, default=0.0, help="give up after this many seconds (0: never)")

@@ -1,0 +1,205 @@
+"""``papac agent``: PAPAc as a Zenoh peer.
+
+Inputs: ``task/state`` (the disc, its target, who holds it, where everyone stands),
+``tracker/<actor>/hand`` (the co-actor's hand) and the co-actor tracker's liveliness
+token (presence).  Output, every period (default 120 Hz): ``agent/<id>/setpoint`` from
+the latest inputs, ``hand/<id>/actual`` while nothing else moves the hand, and
+``agent/<id>/state`` at ~30 Hz.
+
+- No tracker token: the co-actor is absent, PAPAc works alone (dynamic reach).
+- A token but no sample for ``--stale`` seconds: the co-actor is present but its hand is
+  unknown; the model is told so (it holds its pick decision and drops the obstacle),
+  it is not fed the old position as if fresh.
+- The model integrates with its fixed step (1 ms) to catch up with the wall clock each
+  period, never more than 0.1 s at once (a stalled process resumes, not fast-forwards).
+- ``--trigger sample`` also computes and publishes as soon as a tracker sample arrives
+  (lowest latency; the benchmark uses it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import socket
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from papac_net.config import load_toml
+from papac_net.model import Goal, HandAgent, ModelParams, Perception, Seat
+from papac_net.nodes.node import Node, setup_logging
+from papac_net.sim import fill_perception
+from papac_net.task import load_task_config
+from papac_net.task.view import TaskView
+from papac_net.wire import contract as c
+from papac_net.wire.session import add_zenoh_args
+
+GOAL_NAMES = {Goal.REST: "rest", Goal.PICKUP: "pickup", Goal.TARGET: "target", Goal.PASS: "pass"}
+MAX_CATCH_UP_S = 0.1
+STATE_PERIOD_S = 1 / 30
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    add_zenoh_args(p)
+    p.add_argument("--id", default="papac", help="this agent's id (its actor name in the task)")
+    p.add_argument("--actor", default="human", help="the co-actor's tracker id")
+    p.add_argument("--rate", type=float, default=120.0, help="setpoint rate (Hz), up to 1000")
+    p.add_argument("--trigger", choices=("rate", "sample"), default="rate",
+                   help="also publish on every co-actor sample (sample) or only at the rate")
+    p.add_argument("--stale", type=float, default=0.25, help="co-actor sample older than this is unknown (s)")
+    p.add_argument("--params", type=Path, default=None)
+    p.add_argument("--layout", type=Path, default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-actual", action="store_true", help="a motion bridge publishes hand/<id>/actual")
+    p.add_argument("--log-dir", type=Path, default=None, help="append sub-movements here (JSON lines)")
+    p.add_argument("--udp-echo", type=int, default=None, help="echo UDP on 127.0.0.1:PORT (latency floor)")
+    p.add_argument("-v", "--verbose", action="store_true")
+
+
+def udp_echo(port: int, stop: threading.Event) -> None:
+    """Echo datagrams back: the floor the latency benchmark compares Zenoh with."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", port))
+        s.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                data, addr = s.recvfrom(2048)
+            except socket.timeout:
+                continue
+            s.sendto(data, addr)
+
+
+class Inputs:
+    """The latest accepted inputs, written by Zenoh's threads, read by the loop."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.view = TaskView()
+        self.co: tuple[float, float, float, float] | None = None
+        self.co_arrival = -1e9
+        self.co_seq = -1
+        self.co_prev: tuple[float, float, float] | None = None  # t (sender), x, y
+        self.present = False
+        self.wake = threading.Event()
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging(args.verbose)
+    if not 1.0 <= args.rate <= 1000.0:
+        raise SystemExit("error: --rate must be within 1..1000 Hz")
+    params = load_toml(ModelParams, args.params)
+    layout = load_task_config(args.layout).layout
+    node = Node(args, "agent", args.id)
+    me, co_id, table = node.id, c.validate_id(args.actor, "actor"), args.table
+    agent = HandAgent(params.agent, dt=params.dt, seed=args.seed, record_submovements=args.log_dir is not None)
+    inp = Inputs()
+    trigger_on_sample = args.trigger == "sample"
+
+    def on_state(key: str, msg: dict[str, Any]) -> None:
+        with inp.lock:
+            inp.view.apply(msg)
+
+    def on_hand(key: str, msg: dict[str, Any]) -> None:
+        p, t = msg["p"], msg["t"]
+        with inp.lock:
+            if "vel" in msg:
+                vx, vy = msg["vel"][0], msg["vel"][1]
+            elif inp.co_prev is not None and t > inp.co_prev[0]:
+                dt = t - inp.co_prev[0]
+                vx, vy = (p[0] - inp.co_prev[1]) / dt, (p[1] - inp.co_prev[2]) / dt
+            else:
+                vx = vy = 0.0
+            inp.co_prev = (t, p[0], p[1])
+            inp.co = (p[0], p[1], vx, vy)
+            inp.co_arrival = time.monotonic()
+            inp.co_seq = msg["seq"]
+        if trigger_on_sample:
+            inp.wake.set()
+
+    def on_alive(key: str, alive: bool) -> None:
+        with inp.lock:
+            inp.present = alive
+        node.log.info("co-actor %s %s", co_id, "present" if alive else "gone: working alone")
+
+    node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state)
+    node.subscribe(c.Kind.TRACKER_HAND, c.tracker_hand_key(table, co_id), on_hand)
+    node.watch_liveliness(c.alive_key(table, "tracker", co_id), on_alive)
+    setpoint = node.outbox(c.Kind.AGENT_SETPOINT, c.agent_setpoint_key(table, me))
+    state = node.outbox(c.Kind.AGENT_STATE, c.agent_state_key(table, me))
+    actual = None if args.no_actual else node.outbox(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me))
+    if args.udp_echo is not None:
+        threading.Thread(target=udp_echo, args=(args.udp_echo, node.stopping), daemon=True).start()
+    sublog = None
+    if args.log_dir is not None:
+        args.log_dir.mkdir(parents=True, exist_ok=True)
+        sublog = (args.log_dir / f"submovements-{me}.jsonl").open("a", encoding="utf-8")
+
+    per = Perception()
+    side: str | None = None
+    trial = -1
+    period = 1.0 / args.rate
+    model_t = next_tick = time.monotonic()
+    next_state = 0.0
+    fresh = False
+    try:
+        while not node.stopping.is_set():
+            timeout = next_tick - time.monotonic()
+            if timeout > 0:
+                inp.wake.wait(timeout)
+            inp.wake.clear()
+            now = time.monotonic()
+            with inp.lock:
+                v = inp.view
+                my_side = v.sides.get(me)
+                new_trial = v.trial != trial and v.phase in ("free", "held")
+                fresh = inp.present and now - inp.co_arrival <= args.stale
+                fill_perception(per, me, v, inp.co if fresh else None, present=inp.present)
+                src_seq = inp.co_seq if fresh else -1
+                anchor = v.hands.get(me)
+            if my_side is not None and my_side != side:
+                sl = layout.side(my_side)
+                first = side is None
+                agent.seat(Seat(my_side, sl.rest_centre, sl.rest_size), place_at_rest=True)
+                if first and anchor is not None:
+                    agent.reanchor(*anchor)  # a restart: pick up where the task last saw us
+                side = my_side
+                node.log.info("standing on side %s", side)
+            if new_trial:
+                trial = v.trial
+                agent.new_trial()
+            if side is not None:
+                steps = min(int((now - model_t) / agent.dt), int(MAX_CATCH_UP_S / agent.dt))
+                for _ in range(steps):
+                    agent.step(per)
+                model_t = now if steps == int(MAX_CATCH_UP_S / agent.dt) else model_t + steps * agent.dt
+            else:
+                model_t = now  # not seated yet: nothing to integrate
+            pos, vel = agent.position, agent.velocity
+            setpoint.send(p=list(pos), vel=list(vel), src_seq=src_seq)
+            if actual is not None:
+                actual.send(p=list(pos), vel=list(vel))
+            if now >= next_state:
+                next_state = now + STATE_PERIOD_S
+                state.send(goal=GOAL_NAMES[agent.goal], x_s=agent.x_s, x_p=agent.x_p, alpha_s=agent.alpha_s,
+                           alpha_p=agent.alpha_p, coactor_present=per.coactor_present, coactor_fresh=fresh,
+                           rejected=node.inbox.rejected_counts())
+            node.publish_status(now)
+            if sublog is not None and agent.submovements:
+                for sm in agent.submovements:
+                    sublog.write(json.dumps(dataclasses.asdict(sm)) + "\n")
+                sublog.flush()
+                agent.submovements.clear()
+            if now >= next_tick:
+                next_tick += period
+                if next_tick < now:
+                    next_tick = now + period  # overran: skip, do not burst
+        return 0  # stopped by SIGINT/SIGTERM: a clean stop
+    finally:
+        if sublog is not None:
+            agent.finish()
+            for sm in agent.submovements:
+                sublog.write(json.dumps(dataclasses.asdict(sm)) + "\n")
+            sublog.close()
+        node.close()

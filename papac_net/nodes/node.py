@@ -1,0 +1,85 @@
+"""What every node shares: a Zenoh session, a liveliness token, strict inputs, a status
+key, a fixed-rate clock and a clean shutdown on SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import threading
+import time
+from typing import Any, Callable
+
+from papac_net.wire import contract as c
+from papac_net.wire.codec import Inbox, Outbox
+from papac_net.wire.session import session_from_args
+
+log = logging.getLogger("papac.node")
+
+
+def setup_logging(verbose: bool = False) -> None:
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+
+
+class Node:
+    """A Zenoh peer playing one ``role`` under one ``id`` on one table."""
+
+    def __init__(self, args: argparse.Namespace, role: str, id: str) -> None:
+        self.table, self.role, self.id = args.table, role, c.validate_id(id, "id")
+        self.log = logging.getLogger(f"papac.{role}")
+        self.session = session_from_args(args)
+        self.inbox = Inbox(logger=self.log)
+        self.started = time.monotonic()
+        self.stopping = threading.Event()
+        self._subs: list[Any] = []
+        self._token = self.session.liveliness().declare_token(c.alive_key(self.table, role, self.id))
+        self._status = self.outbox(c.Kind.NODE_STATUS, c.node_status_key(self.table, role, self.id))
+        self._next_status = 0.0
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        self.stopping.set()
+
+    # ------------------------------------------------------------- plumbing
+    def outbox(self, kind: c.Kind, key: str) -> Outbox:
+        """A publisher for ``kind`` on ``key`` that owns its seq."""
+        pub = self.session.declare_publisher(key)
+        self._subs.append(pub)
+        return Outbox(kind, pub.put)
+
+    def subscribe(self, kind: c.Kind, key_expr: str, on_message: Callable[[str, dict[str, Any]], None]) -> None:
+        """Strictly decoded subscription: rejects are counted per key, never delivered."""
+        self._subs.append(self.session.declare_subscriber(key_expr, self.inbox.callback(kind, on_message)))
+
+    def watch_liveliness(self, key_expr: str, on_change: Callable[[str, bool], None]) -> None:
+        """Call ``on_change(key, alive)`` as tokens matching ``key_expr`` come and go."""
+        def cb(sample: Any) -> None:
+            on_change(str(sample.key_expr), not str(sample.kind).endswith("DELETE"))
+        self._subs.append(self.session.liveliness().declare_subscriber(key_expr, cb, history=True))
+
+    def publish_status(self, now: float) -> None:
+        """The node's health at 1 Hz (call every loop; it rate-limits itself)."""
+        if now < self._next_status:
+            return
+        self._next_status = now + 1.0
+        self._status.send(accepted=self.inbox.accepted_counts(), rejected=self.inbox.rejected_counts(),
+                          uptime_s=now - self.started)
+
+    def sleep_until(self, t: float) -> None:
+        """Sleep until monotonic time ``t`` (or until asked to stop)."""
+        dt = t - time.monotonic()
+        if dt > 0:
+            self.stopping.wait(dt)
+
+    def close(self) -> None:
+        for s in reversed(self._subs):
+            try:
+                s.undeclare()
+            except Exception:  # already gone with the session: nothing left to release
+                pass
+        try:
+            self._token.undeclare()
+        finally:
+            self.session.close()

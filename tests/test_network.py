@@ -1,0 +1,167 @@
+"""The networked loop: real Zenoh sessions on loopback, every node its own process."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import msgpack
+import pytest
+from pythonosc.udp_client import SimpleUDPClient
+
+from netutil import Procs, free_tcp_port, free_udp_port, records, wait_for
+from papac_net.wire import contract as c
+from papac_net.wire.codec import decode, encode
+from papac_net.wire.session import open_session
+
+
+@pytest.fixture
+def procs(tmp_path, request):
+    p = Procs(tmp_path, f"t{os.getpid()}x{abs(hash(request.node.name)) % 100000}", free_tcp_port())
+    yield p
+    p.stop_all()
+
+
+def _loop(procs, tmp_path, trials, seed=0):
+    rec = tmp_path / "trials.jsonl"
+    procs.start("task", "task", "--trials", str(trials), "--seed", str(seed), "--records", str(rec), listen=True)
+    procs.start("tracker", "tracker-bridge", "--source", "sim", "--seed", str(seed + 7))
+    procs.start("agent", "agent", "--seed", str(seed + 3))
+    return rec
+
+
+def test_demo_30_trials_in_the_bands(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "papac_net.cli", "demo", "--trials", "30", "--seed", "3",
+                          "--json", "--out", str(tmp_path / "run"), "--timeout", "400"],
+                         capture_output=True, text=True, timeout=450)
+    assert out.returncode == 0, out.stderr[-3000:] + out.stdout[-2000:]
+    s = json.loads(out.stdout.strip().splitlines()[-1])
+    assert s["trials_requested"] == 30 and s["trials_completed"] == 30
+    # The core's bands, widened for 30 trials (binomial SD of a share ~0.09 at n = 30).
+    assert 0.25 <= s["agent_pick_share"] <= 0.75
+    assert 0.0 <= s["agent_pass_rate"] <= 0.4
+    assert 2.3 <= s["trial_time_mean_s"] <= 3.8
+    assert s["peak_speed_first_half_share"] >= 0.85
+    assert s["restarts"] == {"task": 0, "agent": 0, "tracker": 0}
+
+
+def test_kill9_agent_mid_trial_task_survives_and_session_completes(procs, tmp_path):
+    rec = _loop(procs, tmp_path, trials=8, seed=11)
+    assert wait_for(lambda: len(records(rec)) >= 2, 60), procs.log("task")
+    time.sleep(1.2)  # mid-trial
+    procs.procs["agent"].send_signal(signal.SIGKILL)
+    procs.procs["agent"].wait(5)
+    time.sleep(1.0)
+    assert procs.procs["task"].poll() is None, "the task died with the agent"
+    procs.start("agent2", "agent", "--seed", "99")
+    assert wait_for(lambda: procs.procs["task"].poll() is not None, 120), procs.log("task")
+    assert procs.procs["task"].returncode == 0, procs.log("task")
+    rs = records(rec)
+    assert [r["trial"] for r in rs] == list(range(8)), "a trial record was lost or duplicated"
+    assert all(r["completed"] for r in rs), [r["trial"] for r in rs if not r["completed"]]
+    assert "present" in procs.log("agent2")  # it rejoined and saw the co-actor via liveliness
+
+
+def _malformed() -> dict[str, bytes]:
+    """One payload per rejection kind, all aimed at a tracker_hand/hand_actual/task_state key."""
+    good = msgpack.unpackb(encode("tracker_hand", seq=1, p=[0.1, 0.2, 0.0]))
+    def pack(**over):
+        d = dict(good, **over)
+        for k, v in list(d.items()):
+            if v is ...:
+                del d[k]
+        return msgpack.packb(d)
+    return {
+        "type": pack(p="here"), "shape": pack(p=[0.1, 0.2]), "missing": pack(p=...),
+        "nan": pack(p=[float("nan"), 0.2, 0.0]), "inf": pack(p=[0.1, float("inf"), 0.0]),
+        "magnitude": pack(p=[0.1, 0.2, 1e6]), "oversize": pack(p=[0.1, 0.2, 0.0], pad="x" * 70000),
+        "version": pack(v=99), "not_msgpack": b"\xc1\xc1garbage", "not_map": msgpack.packb([1, 2, 3]),
+    }
+
+
+def test_malformed_payloads_on_every_subscribed_key_are_rejected_counted_and_survived(procs, tmp_path):
+    rec = _loop(procs, tmp_path, trials=5, seed=5)
+    table = procs.table
+    keys = [c.tracker_hand_key(table, "human"), c.hand_actual_key(table, "papac"), c.task_state_key(table)]
+    status: dict[str, dict] = {}
+    s = open_session(connect=[procs.endpoint])
+    try:
+        def on_status(sample):
+            status[str(sample.key_expr)] = decode("node_status", bytes(sample.payload.to_bytes()))
+        sub = s.declare_subscriber(f"papac/{table}/status/**", on_status)
+        assert wait_for(lambda: len(records(rec)) >= 1, 60), procs.log("task")
+        bad = _malformed()
+        for _ in range(3):
+            for key in keys:
+                for payload in bad.values():
+                    s.put(key, payload)
+            time.sleep(0.3)
+        assert wait_for(lambda: procs.procs["task"].poll() is not None, 90), procs.log("task")
+        time.sleep(0.1)
+        for name, p in procs.procs.items():
+            assert name == "task" or p.poll() is None, f"{name} died: {procs.log(name)[-2000:]}"
+        assert procs.procs["task"].returncode == 0
+        assert len(records(rec)) == 5 and all(r["completed"] for r in records(rec))
+        want = 3 * len(bad)
+        task_rej = status[c.node_status_key(table, "task", "table")]["rejected"]
+        agent_rej = status[c.node_status_key(table, "agent", "papac")]["rejected"]
+        tracker_rej = status[c.node_status_key(table, "tracker", "human")]["rejected"]
+        # Each node counts, per key, every malformed payload on the keys it subscribes.
+        assert task_rej[keys[0]] == want and task_rej[keys[1]] == want
+        assert agent_rej[keys[0]] == want and agent_rej[keys[2]] == want
+        assert tracker_rej[keys[1]] == want and tracker_rej[keys[2]] == want
+        assert "rejected payload" in procs.log("agent")
+        sub.undeclare()
+    finally:
+        s.close()
+
+
+def test_osc_source_driven_by_python_osc_moves_the_coactors_hand_in_the_task(procs, tmp_path):
+    port = free_udp_port()
+    rec = tmp_path / "trials.jsonl"
+    procs.start("task", "task", "--trials", "1", "--records", str(rec), listen=True)
+    procs.start("tracker", "tracker-bridge", "--source", "osc", "--osc-port", str(port))
+    table = procs.table
+    s = open_session(connect=[procs.endpoint])
+    events: list[dict] = []
+    state: dict = {}
+    stop = threading.Event()
+    try:
+        s.declare_subscriber(c.task_events_key(table),
+                             lambda smp: events.append(decode("task_events", bytes(smp.payload.to_bytes()))))
+        s.declare_subscriber(c.task_state_key(table),
+                             lambda smp: state.update(decode("task_state", bytes(smp.payload.to_bytes()))))
+        agent_pub = s.declare_publisher(c.hand_actual_key(table, "papac"))
+
+        def agent_hand():  # a still agent hand at its rest, so the session can start
+            seq = 0
+            while not stop.is_set():
+                agent_pub.put(encode("hand_actual", seq=seq, p=[0.3, 0.15, 0.0]))
+                seq += 1
+                time.sleep(0.01)
+        threading.Thread(target=agent_hand, daemon=True).start()
+        osc = SimpleUDPClient("127.0.0.1", port)
+        start = (0.3, 0.686)
+        assert wait_for(lambda: (osc.send_message("/papac/human/hand", [*start, 0.0]) or True)
+                        and state.get("phase") == "free", 20), procs.log("task") + procs.log("tracker")
+        disc = state["disc"]["p"]
+        for i in range(1, 101):  # 1 s straight to the disc
+            f = i / 100
+            osc.send_message("/papac/human/hand", [start[0] + f * (disc[0] - start[0]),
+                                                   start[1] + f * (disc[1] - start[1]), 0.0])
+            time.sleep(0.01)
+        assert wait_for(lambda: any(e["kind"] == "pick" for e in events), 5), events
+        pick = next(e for e in events if e["kind"] == "pick")
+        assert pick["actor"] == "human"
+        assert wait_for(lambda: (state.get("disc") or {}).get("holder") == "human", 2)
+        hx, hy, _ = state["hands"]["human"]
+        assert math.hypot(hx - disc[0], hy - disc[1]) < 0.06
+    finally:
+        stop.set()
+        s.close()
