@@ -90,6 +90,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from papac_net import bench
     if args.what == "step":
         out = bench.bench_step()
+    elif args.what == "latency":
+        from papac_net.bench_latency import bench_latency
+        out = bench_latency(samples=args.samples)
     else:
         out = bench.bench_sim(trials=args.trials, seed=args.seed)
     print(json.dumps(out))
@@ -120,7 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(fn=cmd_fidelity)
 
     p = sub.add_parser("bench", help="benchmarks: one JSON line of figures")
-    p.add_argument("what", choices=("step", "sim"))
+    p.add_argument("what", choices=("step", "sim", "latency"))
+    p.add_argument("--samples", type=int, default=6000, help="latency: samples to send")
     p.add_argument("--trials", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(fn=cmd_bench)

@@ -136,9 +136,13 @@ def run(args: argparse.Namespace) -> int:
     failed: str | None = None
     done_count = 0
     t_start = time.monotonic()
+
+    def write_pids() -> None:  # for operators (and tests) who need to find a child
+        (run_dir / "pids.json").write_text(json.dumps({ch.name: ch.proc.pid for ch in children if ch.proc}))
     try:
         for ch in children:
             ch.start()
+        write_pids()
         while not interrupted:
             time.sleep(0.2)
             n = len(read_records(run_dir / "trials.jsonl"))
@@ -158,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
                     print(f"papac demo: restarting {ch.name} ({ch.restarts}/{args.max_restarts})", file=sys.stderr)
                     ch.stop()
                     ch.start()
+                    write_pids()
                 else:
                     failed = ch.name
                     break

@@ -165,3 +165,54 @@ def test_osc_source_driven_by_python_osc_moves_the_coactors_hand_in_the_task(pro
     finally:
         stop.set()
         s.close()
+
+
+def _demo(tmp_path, *extra):
+    run = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "papac_net.cli", "demo", "--out", str(run), "--json", *extra],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert wait_for(lambda: (run / "pids.json").exists() and len(records(run / "trials.jsonl")) >= 1, 60)
+    return p, run
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie still answers kill(0); it is gone for our purposes once reaped or defunct.
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_demo_ctrl_c_stops_every_child(tmp_path):
+    p, run = _demo(tmp_path, "--trials", "50")
+    pids = json.loads((run / "pids.json").read_text())
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130
+    assert wait_for(lambda: not any(_alive(pid) for pid in pids.values()), 10), pids
+    assert "measure" in out  # it still reports what was done
+
+
+def test_demo_reports_a_dead_child_and_fails_without_restart(tmp_path):
+    p, run = _demo(tmp_path, "--trials", "50")
+    pids = json.loads((run / "pids.json").read_text())
+    os.kill(pids["agent"], signal.SIGKILL)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 1 and "agent died" in err
+    assert wait_for(lambda: not any(_alive(pid) for pid in pids.values()), 10)
+
+
+def test_demo_restart_supervises_a_dead_child_to_the_end(tmp_path):
+    p, run = _demo(tmp_path, "--trials", "4", "--restart")
+    pids = json.loads((run / "pids.json").read_text())
+    os.kill(pids["tracker"], signal.SIGKILL)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err[-2000:]
+    s = json.loads(out.strip().splitlines()[-1])
+    assert s["trials_completed"] == 4 and s["restarts"]["tracker"] == 1
+    assert "restarting tracker" in err

@@ -82,7 +82,7 @@ class Inputs:
         self.co_seq = -1
         self.co_prev: tuple[float, float, float] | None = None  # t (sender), x, y
         self.present = False
-        self.wake = threading.Event()
+        self.on_sample: Any = None  # --trigger sample: tick straight from the callback
 
 
 def run(args: argparse.Namespace) -> int:
@@ -115,8 +115,8 @@ def run(args: argparse.Namespace) -> int:
             inp.co = (p[0], p[1], vx, vy)
             inp.co_arrival = time.monotonic()
             inp.co_seq = msg["seq"]
-        if trigger_on_sample:
-            inp.wake.set()
+        if inp.on_sample is not None:
+            inp.on_sample()
 
     def on_alive(key: str, alive: bool) -> None:
         with inp.lock:
@@ -137,64 +137,77 @@ def run(args: argparse.Namespace) -> int:
         sublog = (args.log_dir / f"submovements-{me}.jsonl").open("a", encoding="utf-8")
 
     per = Perception()
-    side: str | None = None
-    trial = -1
+    seat = {"side": None, "trial": -1}
     period = 1.0 / args.rate
-    model_t = next_tick = time.monotonic()
-    next_state = 0.0
-    fresh = False
+    clock = {"model_t": time.monotonic(), "next_state": 0.0}
+    tick_lock = threading.Lock()
+
+    def tick(now: float) -> None:
+        """Perceive, integrate up to ``now``, publish.  Called by the loop at the rate and,
+        with ``--trigger sample``, straight from the tracker callback (no thread hop)."""
+        with inp.lock:
+            v = inp.view
+            my_side = v.sides.get(me)
+            new_trial = v.trial != seat["trial"] and v.phase in ("free", "held")
+            fresh = inp.present and now - inp.co_arrival <= args.stale
+            fill_perception(per, me, v, inp.co if fresh else None, present=inp.present)
+            src_seq = inp.co_seq if fresh else -1
+            anchor = v.hands.get(me)
+            trial_now = v.trial
+        if my_side is not None and my_side != seat["side"]:
+            sl = layout.side(my_side)
+            first = seat["side"] is None
+            agent.seat(Seat(my_side, sl.rest_centre, sl.rest_size), place_at_rest=True)
+            if first and anchor is not None:
+                agent.reanchor(*anchor)  # a restart: pick up where the task last saw us
+            seat["side"] = my_side
+            node.log.info("standing on side %s", my_side)
+        if new_trial:
+            seat["trial"] = trial_now
+            agent.new_trial()
+        cap = int(MAX_CATCH_UP_S / agent.dt)
+        if seat["side"] is not None:
+            steps = min(int((now - clock["model_t"]) / agent.dt), cap)
+            for _ in range(steps):
+                agent.step(per)
+            clock["model_t"] = now if steps == cap else clock["model_t"] + steps * agent.dt
+        else:
+            clock["model_t"] = now  # not seated yet: nothing to integrate
+        pos, vel = agent.position, agent.velocity
+        setpoint.send(p=list(pos), vel=list(vel), src_seq=src_seq)
+        if actual is not None:
+            actual.send(p=list(pos), vel=list(vel))
+        if now >= clock["next_state"]:
+            clock["next_state"] = now + STATE_PERIOD_S
+            state.send(goal=GOAL_NAMES[agent.goal], x_s=agent.x_s, x_p=agent.x_p, alpha_s=agent.alpha_s,
+                       alpha_p=agent.alpha_p, coactor_present=per.coactor_present, coactor_fresh=fresh,
+                       rejected=node.inbox.rejected_counts())
+
+    def safe_tick() -> None:
+        with tick_lock:
+            try:
+                tick(time.monotonic())
+            except Exception:  # a control loop never dies of one bad period: log, go on
+                node.log.exception("agent tick failed")
+
+    if trigger_on_sample:
+        inp.on_sample = safe_tick
+    next_tick = time.monotonic()
     try:
         while not node.stopping.is_set():
-            timeout = next_tick - time.monotonic()
-            if timeout > 0:
-                inp.wake.wait(timeout)
-            inp.wake.clear()
+            node.sleep_until(next_tick)
+            safe_tick()
             now = time.monotonic()
-            with inp.lock:
-                v = inp.view
-                my_side = v.sides.get(me)
-                new_trial = v.trial != trial and v.phase in ("free", "held")
-                fresh = inp.present and now - inp.co_arrival <= args.stale
-                fill_perception(per, me, v, inp.co if fresh else None, present=inp.present)
-                src_seq = inp.co_seq if fresh else -1
-                anchor = v.hands.get(me)
-            if my_side is not None and my_side != side:
-                sl = layout.side(my_side)
-                first = side is None
-                agent.seat(Seat(my_side, sl.rest_centre, sl.rest_size), place_at_rest=True)
-                if first and anchor is not None:
-                    agent.reanchor(*anchor)  # a restart: pick up where the task last saw us
-                side = my_side
-                node.log.info("standing on side %s", side)
-            if new_trial:
-                trial = v.trial
-                agent.new_trial()
-            if side is not None:
-                steps = min(int((now - model_t) / agent.dt), int(MAX_CATCH_UP_S / agent.dt))
-                for _ in range(steps):
-                    agent.step(per)
-                model_t = now if steps == int(MAX_CATCH_UP_S / agent.dt) else model_t + steps * agent.dt
-            else:
-                model_t = now  # not seated yet: nothing to integrate
-            pos, vel = agent.position, agent.velocity
-            setpoint.send(p=list(pos), vel=list(vel), src_seq=src_seq)
-            if actual is not None:
-                actual.send(p=list(pos), vel=list(vel))
-            if now >= next_state:
-                next_state = now + STATE_PERIOD_S
-                state.send(goal=GOAL_NAMES[agent.goal], x_s=agent.x_s, x_p=agent.x_p, alpha_s=agent.alpha_s,
-                           alpha_p=agent.alpha_p, coactor_present=per.coactor_present, coactor_fresh=fresh,
-                           rejected=node.inbox.rejected_counts())
             node.publish_status(now)
             if sublog is not None and agent.submovements:
-                for sm in agent.submovements:
+                with tick_lock:
+                    done, agent.submovements[:] = list(agent.submovements), []
+                for sm in done:
                     sublog.write(json.dumps(dataclasses.asdict(sm)) + "\n")
                 sublog.flush()
-                agent.submovements.clear()
-            if now >= next_tick:
-                next_tick += period
-                if next_tick < now:
-                    next_tick = now + period  # overran: skip, do not burst
+            next_tick += period
+            if next_tick < now:
+                next_tick = now + period  # overran: skip, do not burst
         return 0  # stopped by SIGINT/SIGTERM: a clean stop
     finally:
         if sublog is not None:
