@@ -81,7 +81,7 @@ class TaskLike(Protocol):
 
 def hand_of(h: HandAgent) -> tuple[float, float, float, float]:
     """A hand model's (x, y, vx, vy), as another hand perceives it (m, m/s)."""
-    return (h.x, h.y, h.v * math.cos(h.phi), h.v * math.sin(h.phi))
+    return (h.x, h.y, h.vx, h.vy)
 
 
 def seat_for(task: Task, actor: str) -> Seat:

@@ -64,6 +64,7 @@ class Perception:
     co_y: float = 0.0
     co_vx: float = 0.0
     co_vy: float = 0.0
+    held: bool = False  # the motion bridge is holding my hand back (stopped or lagging)
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,6 +109,8 @@ class HandAgent:
     v: float = 0.0  # speed, m/s
     v_dot: float = 0.0  # m/s^2
     z_dot: float = 0.0  # m/s
+    vx: float = 0.0  # m/s, v (cos phi, sin phi) after the last step
+    vy: float = 0.0
     # -- affordance state (eq 8), kept across decisions --
     x_s: float = 0.0  # pick mode: < 0 pick it up, > 0 leave it
     x_p: float = -1.0  # pass mode: < 0 carry alone, > 0 pass
@@ -155,7 +158,7 @@ class HandAgent:
             self.x, self.y, self.z = seat.rest_centre[0], seat.rest_centre[1], 0.0
             # Facing across the table: +y from side A, -y from side B.
             self.phi = _PI / 2 if seat.side == "A" else -_PI / 2
-            self.phi_dot = self.v = self.v_dot = 0.0
+            self.phi_dot = self.v = self.v_dot = self.vx = self.vy = 0.0
 
     def new_trial(self) -> None:
         """Re-draw this trial's resting location and pass location (the paper's variation)."""
@@ -180,7 +183,7 @@ class HandAgent:
     @property
     def velocity(self) -> tuple[float, float, float]:
         """Hand velocity (m/s, table frame)."""
-        return (self.v * _cos(self.phi), self.v * _sin(self.phi), self.z_dot)
+        return (self.vx, self.vy, self.z_dot)
 
     def goal_position(self, per: Perception) -> tuple[float, float]:
         """Where the current sub-goal is (m, table frame)."""
@@ -193,11 +196,17 @@ class HandAgent:
             return self.pass_x, self.pass_y
         return self.rest_x, self.rest_y
 
-    def reanchor(self, x: float, y: float, z: float | None = None) -> None:
-        """Move the model's hand to where the real hand is (a bridge held it back)."""
+    def reanchor(self, x: float, y: float, z: float | None = None, speed: float | None = None) -> None:
+        """Move the model's hand to where the real hand is (a bridge held it back).
+
+        ``speed`` (m/s), the real hand's: the model does not keep a speed the real hand
+        was not allowed to have, so it does not lunge when released.
+        """
         self.x, self.y = x, y
         if z is not None:
             self.z = z
+        if speed is not None and speed < self.v:
+            self.v, self.v_dot = speed, 0.0
 
     # ---------------------------------------------------------- the dynamics
     def _decide(self, per: Perception) -> int:
@@ -274,7 +283,14 @@ class HandAgent:
         dt = self.dt
         x, y, phi = self.x, self.y, self.phi
 
-        gx, gy = self.goal_position(per)
+        if goal == Goal.REST:  # (goal_position, inlined: this is the hot path)
+            gx, gy = self.rest_x, self.rest_y
+        elif goal == Goal.PICKUP:
+            gx, gy = per.disc_x, per.disc_y
+        elif goal == Goal.TARGET:
+            gx, gy = per.target_x, per.target_y
+        else:
+            gx, gy = self.pass_x, self.pass_y
         dx, dy = gx - x, gy - y
         d_g = _hypot(dx, dy)
         # Eq 6, goal term (inlined from heading.goal_term: this is the hot path).
@@ -315,21 +331,32 @@ class HandAgent:
         if phi > _PI or phi <= -_PI:
             phi = wrap(phi)
         step_len = v * dt
-        self.x = x + step_len * _cos(phi)
-        self.y = y + step_len * _sin(phi)
+        c, s = _cos(phi), _sin(phi)
+        self.x = x + step_len * c
+        self.y = y + step_len * s
+        self.vx, self.vy = v * c, v * s
         self.phi, self.phi_dot, self.v, self.v_dot = phi, phi_dot, v, v_dot
 
         # Pass release: lift the hand near the pass location; stay lifted until clear.
         pp = prm.passing
-        if self.goal == Goal.PASS and d_g <= pp.release_distance and not self.releasing:
+        # Held back short of it (speed and separation monitoring keeps the hands apart, and
+        # the pass location is near the co-actor's hand): release where the hand is.
+        reach = pp.held_release_distance if per.held else pp.release_distance
+        if self.goal == Goal.PASS and d_g <= reach and not self.releasing:
             self.releasing = True
             self.release_x, self.release_y = x, y
             self.passes += 1
-        if self.releasing and _hypot(x - self.release_x, y - self.release_y) > pp.clearance:
-            self.releasing = False
-        z_target = pp.lift_height if self.releasing else 0.0
-        self.z_dot = (z_target - self.z) / pp.lift_tau
-        self.z += self.z_dot * dt
+        if self.releasing:
+            if _hypot(x - self.release_x, y - self.release_y) > pp.clearance:
+                self.releasing = False
+            z_target = pp.lift_height if self.releasing else 0.0
+            self.z_dot = (z_target - self.z) / pp.lift_tau
+            self.z += self.z_dot * dt
+        elif self.z != 0.0:  # settling back onto the table after a lift
+            self.z_dot = -self.z / pp.lift_tau
+            self.z += self.z_dot * dt
+            if self.z < 1e-6:
+                self.z = self.z_dot = 0.0
         self.t += dt
 
         sm = self._current

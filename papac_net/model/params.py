@@ -78,6 +78,7 @@ class PassParams:
     lift_height: float = param(0.06, "m", "paper: small change along z", "positive", "hand height while releasing")
     lift_tau: float = param(0.04, "s", "ours", "positive", "time constant of the hand's z")
     clearance: float = param(0.08, "m", "ours", "positive", "stay lifted until this far from the released disc")
+    held_release_distance: float = param(0.3, "m", "ours: safety monitoring may stop the hand short of the pass location", "positive", "release when the bridge holds the hand this close to the pass location")
 
 
 @dataclass(frozen=True, slots=True)
