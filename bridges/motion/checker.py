@@ -1,0 +1,66 @@
+"""An independent check of the published command stream (it shares no code with the
+bridge's limiting): every command sample within the velocity, acceleration and jerk
+limits, and the hand at rest whenever the human's hand is within the minimum distance.
+
+It is fed what anyone on the network sees: ``bridge/<id>/command`` samples (with their
+seq, one per control period) and ``tracker/<actor>/hand`` samples.  Jerk is the finite
+difference of consecutive commanded accelerations over the control period; pairs with a
+seq gap (a lost sample) are skipped, not guessed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass
+class StreamChecker:
+    """Counts limit and separation violations in a command stream."""
+
+    dt: float  # s, the bridge's control period
+    v_max: Vec3  # m/s per axis
+    a_max: Vec3  # m/s^2 per axis (the braking limits where they are higher)
+    j_max: Vec3  # m/s^3 per axis (likewise)
+    min_separation: float  # m, C + Z_d + Z_r: inside this the hand must be at rest
+    rest_speed: float = 1e-3  # m/s
+    rel_tol: float = 1e-3  # numerical slack of the limits (ruckig meets them to ~1e-9)
+    samples: int = 0
+    pairs: int = 0
+    limit_violations: int = 0
+    separation_violations: int = 0
+    min_separation_seen: float = math.inf
+    worst: dict[str, float] = field(default_factory=lambda: {"v": 0.0, "a": 0.0, "j": 0.0})
+    _last: tuple[int, Vec3] | None = None
+    _human: Vec3 | None = None
+
+    def human(self, p: Vec3) -> None:
+        """The latest human hand sample (m, table frame)."""
+        self._human = p
+
+    def command(self, seq: int, p: Vec3, v: Vec3, a: Vec3) -> None:
+        """One published command sample."""
+        self.samples += 1
+        bad = False
+        for i in range(3):
+            rv, ra = abs(v[i]) / self.v_max[i], abs(a[i]) / self.a_max[i]
+            self.worst["v"], self.worst["a"] = max(self.worst["v"], rv), max(self.worst["a"], ra)
+            bad |= rv > 1 + self.rel_tol or ra > 1 + self.rel_tol
+        last = self._last
+        if last is not None and seq == last[0] + 1:
+            self.pairs += 1
+            for i in range(3):
+                rj = abs(a[i] - last[1][i]) / self.dt / self.j_max[i]
+                self.worst["j"] = max(self.worst["j"], rj)
+                bad |= rj > 1 + self.rel_tol
+        self._last = (seq, a)
+        if bad:
+            self.limit_violations += 1
+        h = self._human
+        if h is not None:
+            sep = math.dist(p, h)
+            self.min_separation_seen = min(self.min_separation_seen, sep)
+            if sep <= self.min_separation and math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) > self.rest_speed:
+                self.separation_violations += 1
