@@ -90,6 +90,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from papac_net import bench
     if args.what == "step":
         out = bench.bench_step()
+    elif args.what == "loop":
+        out = bench.bench_loop(seconds=args.seconds, driver=args.driver)
     elif args.what == "latency":
         from papac_net.bench_latency import bench_latency
         out = bench_latency(samples=args.samples)
@@ -123,7 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(fn=cmd_fidelity)
 
     p = sub.add_parser("bench", help="benchmarks: one JSON line of figures")
-    p.add_argument("what", choices=("step", "sim", "latency"))
+    p.add_argument("what", choices=("step", "sim", "latency", "loop"))
+    p.add_argument("--seconds", type=float, default=30.0, help="loop: how long to measure")
+    p.add_argument("--driver", choices=("avatar", "sim-arm"), default="sim-arm", help="loop: the driver")
     p.add_argument("--samples", type=int, default=6000, help="latency: samples to send")
     p.add_argument("--trials", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
@@ -135,9 +139,11 @@ def build_parser() -> argparse.ArgumentParser:
     from papac_net.nodes import agent_node, task_node
     from papac_net import demo
     from bridges.tracker import node as tracker_node
+    from bridges.motion import node as motion_node
     for name, mod, text in (("task", task_node, "the task peer (the table)"),
                             ("agent", agent_node, "PAPAc as a Zenoh peer"),
                             ("tracker-bridge", tracker_node, "publish a tracker source's hand samples"),
+                            ("motion-bridge", motion_node, "setpoints to jerk-limited, guarded driver commands"),
                             ("demo", demo, "the whole loop, each node its own process")):
         p = sub.add_parser(name, help=text, description=(mod.__doc__ or "").strip().splitlines()[0])
         mod.add_args(p)

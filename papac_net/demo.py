@@ -88,6 +88,8 @@ def read_submovements(path: Path) -> list[SubMovement]:
 
 
 def build_children(args: argparse.Namespace, run_dir: Path, port: int) -> list[Child]:
+    """The node processes: task (listening), agent, tracker bridge, and the motion bridge
+    when a driver is asked for."""
     listen, connect = f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{port}"
     common = ["--table", args.table]
     task = ["task", *common, "--listen", listen, "--seed", str(args.seed), "--records", str(run_dir / "trials.jsonl"),
@@ -104,8 +106,63 @@ def build_children(args: argparse.Namespace, run_dir: Path, port: int) -> list[C
     if args.params is not None:
         agent += ["--params", str(args.params)]
         tracker += ["--params", str(args.params)]
-    return [Child(name, papac_argv(*argv), run_dir / f"{name}.log")
-            for name, argv in (("task", task), ("agent", agent), ("tracker", tracker))]
+    nodes = [("task", task), ("agent", agent), ("tracker", tracker)]
+    if args.driver != "none":
+        agent.append("--bridged")
+        bridge = ["motion-bridge", *common, "--connect", connect, "--listen", "tcp/127.0.0.1:0", "--id", AGENT_ID,
+                  "--actor", HUMAN_ID, "--driver", args.driver, "--stats", str(run_dir / "bridge-stats.json")]
+        if args.motion_config is not None:
+            bridge += ["--config", str(args.motion_config)]
+        if args.layout is not None:
+            bridge += ["--layout", str(args.layout)]
+        nodes.append(("bridge", bridge))
+    return [Child(name, papac_argv(*argv), run_dir / f"{name}.log") for name, argv in nodes]
+
+
+class CommandWatch:
+    """The independent checker on the published command stream, in the demo's process."""
+
+    def __init__(self, args: argparse.Namespace, port: int) -> None:
+        from bridges.motion.checker import StreamChecker
+        from bridges.motion.config import MotionConfig
+        from papac_net.config import load_toml
+        from papac_net.wire import contract as c
+        from papac_net.wire.codec import decode
+        from papac_net.wire.session import open_session
+        import threading
+
+        mc = load_toml(MotionConfig, args.motion_config)
+        lim, sep = mc.limits, mc.separation
+        self.checker = StreamChecker(
+            dt=1.0 / mc.bridge.rate_hz, v_max=lim.max_velocity,
+            a_max=tuple(max(a, b) for a, b in zip(lim.max_acceleration, lim.brake_acceleration)),
+            j_max=tuple(max(a, b) for a, b in zip(lim.max_jerk, lim.brake_jerk)),
+            min_separation=sep.intrusion_distance_m + sep.human_uncertainty_m + sep.robot_uncertainty_m)
+        self.lock = threading.Lock()
+        self.session = open_session(connect=[f"tcp/127.0.0.1:{port}"], listen=["tcp/127.0.0.1:0"])
+
+        def on_cmd(sample) -> None:
+            try:
+                m = decode(c.Kind.BRIDGE_COMMAND, sample.payload.to_bytes())
+            except Exception:
+                return
+            with self.lock:
+                self.checker.command(m["seq"], tuple(m["p"]), tuple(m["vel"]), tuple(m["acc"]))
+
+        def on_human(sample) -> None:
+            try:
+                m = decode(c.Kind.TRACKER_HAND, sample.payload.to_bytes())
+            except Exception:
+                return
+            with self.lock:
+                self.checker.human(tuple(m["p"]))
+        self.subs = [self.session.declare_subscriber(c.bridge_command_key(args.table, AGENT_ID), on_cmd),
+                     self.session.declare_subscriber(c.tracker_hand_key(args.table, HUMAN_ID), on_human)]
+
+    def close(self) -> None:
+        for s in self.subs:
+            s.undeclare()
+        self.session.close()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -118,7 +175,8 @@ def run(args: argparse.Namespace) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "trials.jsonl").unlink(missing_ok=True)
     (run_dir / f"submovements-{AGENT_ID}.jsonl").unlink(missing_ok=True)
-    children = build_children(args, run_dir, free_port())
+    port = free_port()
+    children = build_children(args, run_dir, port)
     by_name = {ch.name: ch for ch in children}
     print(f"papac demo: {total} trials, logs and records in {run_dir}", file=sys.stderr)
     bar = None
@@ -139,10 +197,13 @@ def run(args: argparse.Namespace) -> int:
 
     def write_pids() -> None:  # for operators (and tests) who need to find a child
         (run_dir / "pids.json").write_text(json.dumps({ch.name: ch.proc.pid for ch in children if ch.proc}))
+    watch = None
     try:
         for ch in children:
             ch.start()
         write_pids()
+        if args.driver != "none":
+            watch = CommandWatch(args, port)
         while not interrupted:
             time.sleep(0.2)
             n = len(read_records(run_dir / "trials.jsonl"))
@@ -175,6 +236,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         for ch in reversed(children):
             ch.stop()
+        if watch is not None:
+            watch.close()
         signal.signal(signal.SIGINT, old)
         if bar is not None:
             bar.close()
@@ -184,6 +247,8 @@ def run(args: argparse.Namespace) -> int:
                     time.monotonic() - t_start, actors=(AGENT_ID, HUMAN_ID))
     summary = summarise(res)
     summary["restarts"] = {ch.name: ch.restarts for ch in children}
+    if watch is not None:
+        summary.update(bridge_summary(run_dir, watch))
     print(results_table(summary))
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
@@ -192,6 +257,25 @@ def run(args: argparse.Namespace) -> int:
     if failed:
         return 1
     return 0 if summary["trials_completed"] == total else 1
+
+
+def bridge_summary(run_dir: Path, watch: "CommandWatch") -> dict[str, object]:
+    """The motion-bridge figures of the JSON summary."""
+    ck = watch.checker
+    out: dict[str, object] = {
+        "min_separation_m": ck.min_separation_seen if math.isfinite(ck.min_separation_seen) else None,
+        "limit_violations": ck.limit_violations, "separation_violations": ck.separation_violations,
+        "commands_checked": ck.samples, "worst_limit_ratio": {k: round(v, 4) for k, v in ck.worst.items()},
+    }
+    stats_path = run_dir / "bridge-stats.json"
+    stats = json.loads(stats_path.read_text()) if stats_path.exists() else {}
+    counters = stats.get("counters", {})
+    out["protective_stops"] = counters.get("protective_stops")
+    out["watchdog_stops"] = counters.get("watchdog_stops")
+    out["tracking_error_p99_m"] = stats.get("tracking_error_p99_m")
+    out["bridge_loop"] = {k: stats.get(k) for k in ("period_p50_ms", "period_p99_ms", "period_max_ms",
+                                                    "jitter_p99_ms", "missed_share")}
+    return out
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
@@ -205,3 +289,6 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--restart", action="store_true", help="restart children that die")
     p.add_argument("--max-restarts", type=int, default=5)
     p.add_argument("--timeout", type=float, default=0.0, help="give up after this many seconds (0: never)")
+    p.add_argument("--driver", choices=("none", "avatar", "sim-arm"), default="none",
+                   help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)")
+    p.add_argument("--motion-config", type=Path, default=None, help="motion bridge TOML")

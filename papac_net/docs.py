@@ -18,7 +18,9 @@ Two files hold them, both TOML, both optional (a missing key keeps its default):
 - the **model parameters** (`papac sim --params FILE`): `dt`, `[agent.*]` for PAPAc and
   `[human.*]` for the simulated human co-actor, with the same keys;
 - the **layout** (`--layout FILE`, default `papac_net/data/layout.toml`): `[layout]` and
-  `[protocol]`.
+  `[protocol]`;
+- the **motion bridge** (`papac motion-bridge --config FILE`): `[limits]`, `[separation]`,
+  `[bridge]`.
 
 A bad file is refused with the dotted key and the reason (`agent.speed.C_v: must be > 0,
 got -1.0`): unknown keys, wrong types, non-finite numbers and values outside the
@@ -26,6 +28,12 @@ constraint below.  Units: SI; angles in rad; table frame (docs/keys.md).  "CAL" 
 value calibrated on the 2 x 150 protocol (docs/fidelity.md); "FW" one that keeps Fajen &
 Warren's form with a hand-scale value.
 """
+
+
+def _motion_config():
+    # bridges/ depends on papac_net, not the other way round: imported only to document it.
+    from bridges.motion.config import MotionConfig
+    return MotionConfig()
 
 
 def parameters_markdown() -> str:
@@ -36,5 +44,9 @@ def parameters_markdown() -> str:
              "", "## Model: simulated human (`[human.*]`)",
              "Same keys as PAPAc; the defaults differ where shown (delay, noise, speed, pass clusters).",
              "", _HEAD, *markdown_table(mp.human, "human"),
-             "", "## Layout and protocol (layout file)", _HEAD, *markdown_table(TaskConfig(), ""), ""]
+             "", "## Layout and protocol (layout file)", _HEAD, *markdown_table(TaskConfig(), ""),
+             "", "## Motion bridge (`papac motion-bridge --config FILE`, example: deploy/motion.toml)",
+             "The monitor's `separation.loop_period_s` must equal `1 / bridge.rate_hz` (the bridge sets both"
+             " from `--rate`). docs/safety.md explains each term.", "",
+             _HEAD, *markdown_table(_motion_config(), ""), ""]
     return "\n".join(parts)

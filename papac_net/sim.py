@@ -60,6 +60,7 @@ def fill_perception(per: Perception, me: str, task: "TaskLike", co: tuple[float,
         per.disc = Disc.ABSENT
     per.disc_x, per.disc_y = task.disc_x, task.disc_y
     per.passed_by_me = task.passed_by == me
+    per.passed_to_take = task.passed_by is not None and task.passed_by != me
     per.passed_to_me = task.received and task.holder == me
     per.target_x, per.target_y = task.target_x, task.target_y
     per.coactor_present = present

@@ -59,9 +59,9 @@ class SeparationConfig:
         "reaction of everything after the monitor's decision: driver, bus, arm controller")
     intrusion_distance_m: float = param(
         0.10, "m", "ISO 13855 / tracker", "nonneg", "C: how far the hand reaches beyond its tracked point (fingers)")
-    human_uncertainty_m: float = param(0.05, "m", "tracker accuracy", "nonneg", "Z_d: human hand position uncertainty")
+    human_uncertainty_m: float = param(0.02, "m", "tracker accuracy (optical/VR trackers: ~1 cm)", "nonneg", "Z_d: human hand position uncertainty")
     robot_uncertainty_m: float = param(
-        0.05, "m", "driver tracking error", "nonneg", "Z_r: commanded vs actual tool point, plus calibration")
+        0.02, "m", "driver tracking error (sim arm p99 0.2 mm; real arms: calibration)", "nonneg", "Z_r: commanded vs actual tool point, plus calibration")
     assumed_human_speed_mps: float = param(
         ISO13855_HAND_SPEED, "m/s", "ISO 13855", "positive",
         "v_h when the tracker's velocity is stale or unknown; >= 1.6 (ISO 13855)")
@@ -70,8 +70,8 @@ class SeparationConfig:
     slow_band_m: float = param(0.15, "m", "design", "positive", "width of the slowed band above S_p")
     slow_hysteresis_m: float = param(
         0.05, "m", "design", "nonneg", "SLOWED ends only at separation >= S_p + band + this")
-    resume_margin_m: float = param(0.10, "m", "design", "nonneg", "resume needs separation >= S_p + this")
-    resume_hold_s: float = param(0.5, "s", "design", "nonneg", "... held without interruption this long")
+    resume_margin_m: float = param(0.03, "m", "design: small, or a hand stopped near a still human never resumes", "nonneg", "resume needs separation >= S_p + this")
+    resume_hold_s: float = param(0.3, "s", "design", "nonneg", "... held without interruption this long")
 
     def __post_init__(self) -> None:
         for f in fields(self):

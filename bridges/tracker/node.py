@@ -23,7 +23,7 @@ from papac_net.wire.session import add_zenoh_args
 
 from bridges.tracker.sources.base import TrackerSource, World
 
-POLL_PERIOD_S = 0.001
+POLL_PERIOD_S = 0.002  # 500 Hz: fine enough for 120 Hz output, light on a shared CPU
 AGENT_STALE_S = 0.25
 
 

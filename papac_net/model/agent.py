@@ -55,6 +55,7 @@ class Perception:
     disc_x: float = 0.0
     disc_y: float = 0.0
     passed_by_me: bool = False  # the free disc was released by my own pass
+    passed_to_take: bool = False  # the free disc was released by the co-actor's pass: mine to take
     passed_to_me: bool = False  # the disc I hold was passed to me
     target_x: float = 0.0
     target_y: float = 0.0
@@ -232,10 +233,13 @@ class HandAgent:
         if disc == Disc.FREE and not (per.passed_by_me and per.coactor_present):
             self.t_free += dt
             alone = not per.coactor_present
-            if alone or per.coactor_known:
+            if alone or per.coactor_known or per.passed_to_take:
                 d_s = _hypot(per.disc_x - self.x, per.disc_y - self.y)
-                d_sc = None if alone else _hypot(per.disc_x - per.co_x, per.disc_y - per.co_y)
-                self.alpha_s = decision.alpha_pick(d_s, d_sc, p, alone) + p.impatience * self.t_free
+                # A disc handed to me is not contested: the passer's hand, still next to it
+                # as it withdraws, does not count against me (eq 9's own term only).
+                own = alone or per.passed_to_take
+                d_sc = None if own else _hypot(per.disc_x - per.co_x, per.disc_y - per.co_y)
+                self.alpha_s = decision.alpha_pick(d_s, d_sc, p, own) + p.impatience * self.t_free
                 g = self._gauss() if p.noise else 0.0
                 self.x_s = decision.integrate(self.x_s, self.alpha_s, dt, p, g)
             # A co-actor present but unseen (stale tracker): hold the current mode, do
@@ -285,6 +289,13 @@ class HandAgent:
 
         if goal == Goal.REST:  # (goal_position, inlined: this is the hot path)
             gx, gy = self.rest_x, self.rest_y
+            room = prm.make_room
+            if room and per.coactor_known:
+                # A person pulls the resting hand back from a hand closing in on it.
+                rx, ry = gx - per.co_x, gy - per.co_y
+                d = _hypot(rx, ry)
+                if 1e-9 < d < room:
+                    gx, gy = gx + rx / d * (room - d), gy + ry / d * (room - d)
         elif goal == Goal.PICKUP:
             gx, gy = per.disc_x, per.disc_y
         elif goal == Goal.TARGET:
@@ -347,7 +358,9 @@ class HandAgent:
             self.release_x, self.release_y = x, y
             self.passes += 1
         if self.releasing:
-            if _hypot(x - self.release_x, y - self.release_y) > pp.clearance:
+            # Lower the hand only once clear of the released disc, and not while held back
+            # (the real hand may still be over it).
+            if not per.held and _hypot(x - self.release_x, y - self.release_y) > pp.clearance:
                 self.releasing = False
             z_target = pp.lift_height if self.releasing else 0.0
             self.z_dot = (z_target - self.z) / pp.lift_tau

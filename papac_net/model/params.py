@@ -77,7 +77,7 @@ class PassParams:
     release_distance: float = param(0.05, "m", "paper: release at a fixed distance", "positive", "lift when this close to the pass location")
     lift_height: float = param(0.06, "m", "paper: small change along z", "positive", "hand height while releasing")
     lift_tau: float = param(0.04, "s", "ours", "positive", "time constant of the hand's z")
-    clearance: float = param(0.08, "m", "ours", "positive", "stay lifted until this far from the released disc")
+    clearance: float = param(0.1, "m", "ours: twice the contact radius", "positive", "stay lifted until this far from the released disc")
     held_release_distance: float = param(0.3, "m", "ours: safety monitoring may stop the hand short of the pass location", "positive", "release when the bridge holds the hand this close to the pass location")
 
 
@@ -101,6 +101,7 @@ class HandModelParams:
     passing: PassParams = field(default_factory=PassParams)
     noise: NoiseParams = field(default_factory=NoiseParams)
     arrive_distance: float = param(0.01, "m", "ours", "positive", "a sub-movement ends this close to its goal")
+    make_room: float = param(0.0, "m", "ours: the simulated human pulls its resting hand back from a hand closing in; PAPAc: off", "nonneg", "while resting, keep the rest goal at least this far from the co-actor's hand")
 
 
 def _human_default() -> HandModelParams:
@@ -109,6 +110,7 @@ def _human_default() -> HandModelParams:
         decision=DecisionParams(noise=0.4),
         passing=PassParams(centre_A=(0.24, 0.62), centre_B=(0.33, 0.18)),
         noise=NoiseParams(delay_s=0.15, heading_noise=1.5, speed_noise=0.3, gain_jitter=0.1),
+        make_room=0.2,
     )
 
 

@@ -12,6 +12,10 @@ the latest inputs, ``hand/<id>/actual`` while nothing else moves the hand, and
   it is not fed the old position as if fresh.
 - The model integrates with its fixed step (1 ms) to catch up with the wall clock each
   period, never more than 0.1 s at once (a stalled process resumes, not fast-forwards).
+- ``--bridged``: a motion bridge moves the hand and publishes ``hand/<id>/actual``.  While
+  the bridge holds the hand back (a protective or watchdog stop, the bridge's ``held``, or
+  the real hand lagging the model by more than 15 cm), the model re-anchors to the actual hand instead of
+  integrating away from it, and a pass is released where the hand was held.
 - ``--trigger sample`` also computes and publishes as soon as a tracker sample arrives
   (lowest latency; the benchmark uses it).
 """
@@ -38,6 +42,14 @@ from papac_net.wire.session import add_zenoh_args
 
 GOAL_NAMES = {Goal.REST: "rest", Goal.PICKUP: "pickup", Goal.TARGET: "target", Goal.PASS: "pass"}
 MAX_CATCH_UP_S = 0.1
+# The model this far from the real hand: the bridge (or the arm) is holding it back.  A
+# moving hand lags its setpoint by v x latency (~5 cm at 1.5 m/s), so the threshold sits
+# above that; while lifting off a released disc it is tight, so the real hand is clear of
+# the disc before the model lowers it.
+REANCHOR_LAG_M = 0.15
+REANCHOR_LAG_RELEASING_M = 0.04
+ACTUAL_STALE_S = 0.1
+STOP_MODES = ("protective_stop", "watchdog_stop")
 STATE_PERIOD_S = 1 / 30
 
 
@@ -52,7 +64,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", type=Path, default=None)
     p.add_argument("--layout", type=Path, default=None)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-actual", action="store_true", help="a motion bridge publishes hand/<id>/actual")
+    p.add_argument("--bridged", action="store_true",
+                   help="a motion bridge moves the hand: follow its hand/<id>/actual and bridge/<id>/state")
     p.add_argument("--log-dir", type=Path, default=None, help="append sub-movements here (JSON lines)")
     p.add_argument("--udp-echo", type=int, default=None, help="echo UDP on 127.0.0.1:PORT (latency floor)")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -83,6 +96,10 @@ class Inputs:
         self.co_prev: tuple[float, float, float] | None = None  # t (sender), x, y
         self.present = False
         self.on_sample: Any = None  # --trigger sample: tick straight from the callback
+        self.actual: tuple[float, float, float, float] | None = None  # x, y, z, speed (bridged)
+        self.actual_arrival = -1e9
+        self.bridge_mode = "tracking"
+        self.bridge_held = False
 
 
 def run(args: argparse.Namespace) -> int:
@@ -126,9 +143,22 @@ def run(args: argparse.Namespace) -> int:
     node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state)
     node.subscribe(c.Kind.TRACKER_HAND, c.tracker_hand_key(table, co_id), on_hand)
     node.watch_liveliness(c.alive_key(table, "tracker", co_id), on_alive)
+    if args.bridged:
+        def on_actual(key: str, msg: dict[str, Any]) -> None:
+            p, vel = msg["p"], msg.get("vel", [0.0, 0.0, 0.0])
+            with inp.lock:
+                inp.actual = (p[0], p[1], p[2], (vel[0] ** 2 + vel[1] ** 2) ** 0.5)
+                inp.actual_arrival = time.monotonic()
+
+        def on_bridge(key: str, msg: dict[str, Any]) -> None:
+            with inp.lock:
+                inp.bridge_mode = msg["mode"]
+                inp.bridge_held = bool(msg.get("held", False))
+        node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me), on_actual)
+        node.subscribe(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me), on_bridge)
     setpoint = node.outbox(c.Kind.AGENT_SETPOINT, c.agent_setpoint_key(table, me))
     state = node.outbox(c.Kind.AGENT_STATE, c.agent_state_key(table, me))
-    actual = None if args.no_actual else node.outbox(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me))
+    actual = None if args.bridged else node.outbox(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me))
     if args.udp_echo is not None:
         threading.Thread(target=udp_echo, args=(args.udp_echo, node.stopping), daemon=True).start()
     sublog = None
@@ -154,6 +184,8 @@ def run(args: argparse.Namespace) -> int:
             src_seq = inp.co_seq if fresh else -1
             anchor = v.hands.get(me)
             trial_now = v.trial
+            real = inp.actual if now - inp.actual_arrival <= ACTUAL_STALE_S else None
+            stopped = inp.bridge_mode in STOP_MODES or inp.bridge_held
         if my_side is not None and my_side != seat["side"]:
             sl = layout.side(my_side)
             first = seat["side"] is None
@@ -165,6 +197,13 @@ def run(args: argparse.Namespace) -> int:
         if new_trial:
             seat["trial"] = trial_now
             agent.new_trial()
+        if real is not None:
+            lag = ((agent.x - real[0]) ** 2 + (agent.y - real[1]) ** 2) ** 0.5
+            per.held = stopped or lag > (REANCHOR_LAG_RELEASING_M if agent.releasing else REANCHOR_LAG_M)
+            if per.held:
+                agent.reanchor(real[0], real[1], speed=real[3])
+        else:
+            per.held = False
         cap = int(MAX_CATCH_UP_S / agent.dt)
         if seat["side"] is not None:
             steps = min(int((now - clock["model_t"]) / agent.dt), cap)

@@ -319,7 +319,9 @@ REGISTRY: dict[Kind, KeySpec] = {s.kind: s for s in (
          Field("separation_m", Float(0.0, 1000.0, "m"), "current human-robot separation"),
          Field("s_p_m", Float(0.0, 1000.0, "m"), "protective separation distance required now"),
          Field("v_scale", Float(0.0, 1.0), "speed scaling applied, 0..1"),
-         Field("counters", MapOf(Text(64), COUNT, 64), "event counters (stops, rejections, ...)")),
+         Field("counters", MapOf(Text(64), COUNT, 64), "event counters (stops, rejections, ...)"),
+         Field("held", Bool(), "the bridge is holding the hand back from the setpoint (stopped, or slowed "
+               "and lagging); the agent re-anchors to the actual hand", required=False)),
         max_bytes=LARGE_MAX_BYTES,
     ),
     KeySpec(

@@ -1,0 +1,22 @@
+"""The motion bridge's configuration file: ``[limits]``, ``[separation]``, ``[bridge]``.
+
+Loaded with :func:`papac_net.config.load_toml`, so a bad key is refused by name with the
+reason; every field's unit, default and source is in docs/parameters.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from bridges.motion.bridge import BridgeConfig
+from bridges.motion.limits import MotionLimits
+from bridges.motion.separation import SeparationConfig
+
+
+@dataclass(frozen=True, slots=True)
+class MotionConfig:
+    """Everything the bridge is configured with."""
+
+    limits: MotionLimits = field(default_factory=MotionLimits)
+    separation: SeparationConfig = field(default_factory=SeparationConfig)
+    bridge: BridgeConfig = field(default_factory=BridgeConfig)
