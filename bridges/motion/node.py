@@ -24,6 +24,7 @@ from array import array
 import json
 import math
 import os
+import sys
 import threading
 import time
 from pathlib import Path
@@ -133,6 +134,7 @@ def run(args: argparse.Namespace) -> int:
     n = 0
     next_state = 0.0
     gc.freeze()  # what exists now is never collected: shorter pauses in the loop
+    sys.setswitchinterval(0.0002)  # hand the GIL over quickly between loop and callbacks
     if not args.no_realtime:
         try:
             # A 1 kHz loop on a shared machine misses deadlines when preempted; real-time
@@ -150,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
             if sleep > 0:
                 time.sleep(sleep)
             while time.monotonic() < deadline:
-                pass
+                time.sleep(0)  # spin, but let Zenoh's callback threads have the GIL
             t0 = time.monotonic()
             late = t0 - deadline
             if late > period:
