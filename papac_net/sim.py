@@ -116,10 +116,11 @@ def run_sim(params: ModelParams, task_cfg: TaskConfig, trials: int | None = None
     hands = {AGENT: agent.position, PARTNER: other.position}
     t, ended = 0.0, 0
     step_count = 0
+    a_step, o_step, t_step = agent.step, other.step, task.step  # bound once: the loop runs ~10^6 times
     while not task.done:
         hands[AGENT] = (agent.x, agent.y, agent.z)
         hands[PARTNER] = (other.x, other.y, other.z)
-        events = task.step(t, hands)
+        events = t_step(t, hands)
         if events:
             for ev in events:
                 if ev.kind == "block_start":
@@ -134,8 +135,8 @@ def run_sim(params: ModelParams, task_cfg: TaskConfig, trials: int | None = None
                         progress(ended)
         fill_perception(per_a, AGENT, task, hand_of(other))
         fill_perception(per_o, PARTNER, task, hand_of(agent))
-        agent.step(per_a)
-        other.step(per_o)
+        a_step(per_a)
+        o_step(per_o)
         step_count += 1
         t = step_count * dt  # no accumulated rounding over a 20-minute session
     agent.finish()

@@ -23,7 +23,7 @@ def _solo_or_paired(present: bool, trials=10, targets=None, seed=0, layout=Layou
         task.schedule = [(0, targets) for _ in range(trials)]
     agent, other = _agent(seed=seed), _agent(seed=seed + 1)
     per = Perception()
-    t, lifted_near_pass = 0.0, 0
+    t = 0.0
     while not task.done and t < 10.0 * trials:
         ev = task.step(t, {"papac": agent.position, "other": (other.x, other.y, 0.0)})
         for e in ev:

@@ -6,7 +6,6 @@ import copy
 import logging
 import math
 import re
-import statistics
 import time
 from pathlib import Path
 from typing import Any

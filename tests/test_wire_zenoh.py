@@ -472,7 +472,7 @@ def test_peers_started_before_the_listener_join_when_it_comes_up(sessions):
 
 def test_agent_sigkilled_and_restarted_is_seen_again(sessions, children):
     port = free_port()
-    task = sessions(listen=[endpoint(port)], connect=[])
+    sessions(listen=[endpoint(port)], connect=[])  # the task node's listener (kept by the fixture)
     observer = sessions(connect=[endpoint(port)])  # e.g. the motion bridge
     alive = c.alive_key(TABLE, "agent", "papac")
     setpoint = c.agent_setpoint_key(TABLE, "papac")
@@ -480,6 +480,7 @@ def test_agent_sigkilled_and_restarted_is_seen_again(sessions, children):
     got: list[dict] = []
     sub = observer.declare_subscriber(setpoint, Inbox().callback("agent_setpoint", lambda k, m: got.append(m)))
 
+    killed_at = -1.0
     for life in range(2):
         n = len(got)
         ch = children(_token_child(endpoint(port), alive, setpoint))

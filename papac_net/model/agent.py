@@ -47,6 +47,11 @@ class Disc(IntEnum):
     THEIRS = 3  # in the co-actor's hand
 
 
+# Plain-int aliases: enum attribute lookups cost more than the arithmetic on the hot path.
+_REST, _PICKUP, _TARGET, _PASS = int(Goal.REST), int(Goal.PICKUP), int(Goal.TARGET), int(Goal.PASS)
+_ABSENT, _FREE, _MINE = int(Disc.ABSENT), int(Disc.FREE), int(Disc.MINE)
+
+
 @dataclass(slots=True)
 class Perception:
     """What one hand perceives this step (table frame, m and m/s).  Mutable, reused."""
@@ -137,8 +142,10 @@ class HandAgent:
     rng: random.Random = field(init=False)  # trial-level draws: rest and pass locations
     _noise: np.random.Generator = field(init=False)  # per-step white noise, drawn in blocks
     _gbuf: list[float] = field(init=False)
+    _motor_noise: bool = field(init=False)  # any heading or speed noise to draw each step
 
     def __post_init__(self) -> None:
+        self._motor_noise = bool(self.params.noise.heading_noise or self.params.noise.speed_noise)
         self.rng = random.Random(self.seed)
         self._noise = np.random.default_rng(self.seed)
         self._gbuf = []
@@ -215,7 +222,7 @@ class HandAgent:
         p = self.params.decision
         dt = self.dt
         disc = per.disc
-        if disc == Disc.MINE:
+        if disc == _MINE:
             self.t_free = 0.0
             if not self._held:  # just picked up: eq 10 is set by this trial's target
                 self._held = True
@@ -223,14 +230,14 @@ class HandAgent:
                 self.alpha_p = decision.alpha_pass(d_p, p) if per.coactor_present else (
                     (p.sigma_p - d_p / p.R_max) * p.delta_p)  # dynamic reach when alone
             if self.releasing:
-                return Goal.REST
+                return _REST
             if per.passed_to_me or not per.coactor_present:
-                return Goal.TARGET  # never pass a received disc back; never pass to nobody
+                return _TARGET  # never pass a received disc back; never pass to nobody
             g = self._gauss() if p.noise else 0.0
             self.x_p = decision.integrate(self.x_p, self.alpha_p, dt, p, g)
-            return Goal.PASS if self.x_p > 0.0 else Goal.TARGET
+            return _PASS if self.x_p > 0.0 else _TARGET
         self._held = False
-        if disc == Disc.FREE and not (per.passed_by_me and per.coactor_present):
+        if disc == _FREE and not (per.passed_by_me and per.coactor_present):
             self.t_free += dt
             alone = not per.coactor_present
             if alone or per.coactor_known or per.passed_to_take:
@@ -244,9 +251,9 @@ class HandAgent:
                 self.x_s = decision.integrate(self.x_s, self.alpha_s, dt, p, g)
             # A co-actor present but unseen (stale tracker): hold the current mode, do
             # not decide on a hand position we no longer know.
-            return Goal.PICKUP if self.x_s < 0.0 else Goal.REST
+            return _PICKUP if self.x_s < 0.0 else _REST
         self.t_free = 0.0
-        return Goal.REST
+        return _REST
 
     def _set_goal(self, goal: int, per: Perception) -> None:
         self.goal = goal
@@ -260,10 +267,10 @@ class HandAgent:
             sm = self._current
             if sm is not None:
                 prev = sm.goal
-                sm.achieved = (sm.arrived if prev == Goal.REST else
-                               per.disc == Disc.MINE if prev == Goal.PICKUP else
-                               self.releasing if prev == Goal.PASS else
-                               per.disc == Disc.ABSENT)
+                sm.achieved = (sm.arrived if prev == _REST else
+                               per.disc == _MINE if prev == _PICKUP else
+                               self.releasing if prev == _PASS else
+                               per.disc == _ABSENT)
                 self._close_submovement()
             self._current = SubMovement(goal, self.t, abs(wrap(self.phi - theta_g)),
                                         t_peak=self.t, v_peak=self.v,
@@ -287,18 +294,19 @@ class HandAgent:
         dt = self.dt
         x, y, phi = self.x, self.y, self.phi
 
-        if goal == Goal.REST:  # (goal_position, inlined: this is the hot path)
+        if goal == _REST:  # (goal_position, inlined: this is the hot path)
             gx, gy = self.rest_x, self.rest_y
             room = prm.make_room
             if room and per.coactor_known:
                 # A person pulls the resting hand back from a hand closing in on it.
                 rx, ry = gx - per.co_x, gy - per.co_y
-                d = _hypot(rx, ry)
-                if 1e-9 < d < room:
+                d2 = rx * rx + ry * ry
+                if 1e-18 < d2 < room * room:
+                    d = _sqrt(d2)
                     gx, gy = gx + rx / d * (room - d), gy + ry / d * (room - d)
-        elif goal == Goal.PICKUP:
+        elif goal == _PICKUP:
             gx, gy = per.disc_x, per.disc_y
-        elif goal == Goal.TARGET:
+        elif goal == _TARGET:
             gx, gy = per.target_x, per.target_y
         else:
             gx, gy = self.pass_x, self.pass_y
@@ -328,10 +336,10 @@ class HandAgent:
             v_star *= s if s > 0.0 else 0.0
         vdd = -sp.b_v * self.v_dot - sp.k_v * (self.v - v_star)
 
-        nz = prm.noise
         phi_dot = self.phi_dot + acc * dt
         v_dot = self.v_dot + vdd * dt
-        if nz.heading_noise or nz.speed_noise:
+        if self._motor_noise:
+            nz = prm.noise
             sq = _sqrt(dt)
             phi_dot += nz.heading_noise * sq * self._gauss()
             v_dot += nz.speed_noise * sq * self._gauss()
@@ -353,7 +361,7 @@ class HandAgent:
         # Held back short of it (speed and separation monitoring keeps the hands apart, and
         # the pass location is near the co-actor's hand): release where the hand is.
         reach = pp.held_release_distance if per.held else pp.release_distance
-        if self.goal == Goal.PASS and d_g <= reach and not self.releasing:
+        if self.goal == _PASS and d_g <= reach and not self.releasing:
             self.releasing = True
             self.release_x, self.release_y = x, y
             self.passes += 1
