@@ -96,6 +96,10 @@ def test_malformed_payloads_on_every_subscribed_key_are_rejected_counted_and_sur
             status[str(sample.key_expr)] = decode("node_status", bytes(sample.payload.to_bytes()))
         sub = s.declare_subscriber(f"papac/{table}/status/**", on_status)
         assert wait_for(lambda: len(records(rec)) >= 1, 60), procs.log("task")
+        # Peers do not forward for each other: garbage reaches a node only over a direct
+        # link, which gossip sets up shortly after connecting.  Wait for all three links
+        # (and a status from each node) so every payload sent is one the node can count.
+        assert wait_for(lambda: len(list(s.info.peers_zid())) >= 3 and len(status) >= 3, 10), status.keys()
         bad = _malformed()
         for _ in range(3):
             for key in keys:
