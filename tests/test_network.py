@@ -13,6 +13,7 @@ import time
 
 import msgpack
 import pytest
+import zenoh
 from pythonosc.udp_client import SimpleUDPClient
 
 from netutil import Procs, free_tcp_port, free_udp_port, records, wait_for
@@ -104,7 +105,10 @@ def test_malformed_payloads_on_every_subscribed_key_are_rejected_counted_and_sur
         for _ in range(3):
             for key in keys:
                 for payload in bad.values():
-                    s.put(key, payload)
+                    # BLOCK, not zenoh's default DROP: under a burst (nine 70 kB payloads)
+                    # a dropped put would be a payload no node could count.
+                    s.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+                    time.sleep(0.002)
             time.sleep(0.3)
         assert wait_for(lambda: procs.procs["task"].poll() is not None, 90), procs.log("task")
         time.sleep(0.1)
