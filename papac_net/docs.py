@@ -39,7 +39,9 @@ def _motion_config():
 def parameters_markdown() -> str:
     """The full text of docs/parameters.md."""
     mp = ModelParams()
-    parts = [INTRO, "## Model: integrator", _HEAD, *markdown_table(mp, "")[:1],
+    # The integrator is ModelParams' only leaf field; agent and human get their own sections.
+    integrator = [r for r in markdown_table(mp, "") if r.startswith("| `dt` ")]
+    parts = [INTRO, "## Model: integrator", _HEAD, *integrator,
              "", "## Model: PAPAc (`[agent.*]`)", _HEAD, *markdown_table(mp.agent, "agent"),
              "", "## Model: simulated human (`[human.*]`)",
              "Same keys as PAPAc; the defaults differ where shown (delay, noise, speed, pass clusters).",

@@ -85,3 +85,28 @@ def test_obstacle_slowing_only_for_an_approaching_obstacle_and_switchable():
     assert speed.target_speed(0.5, on, closing=1.0, d_o=1.0) > 0.99 * free  # far away
     assert speed.target_speed(0.5, off, closing=1.0, d_o=0.1) == free
     assert speed.target_speed(0.5, on, closing=5.0, d_o=0.0) == 0.0  # never negative
+
+
+def test_the_agents_inlined_step_matches_the_reference_equations():
+    """HandAgent.step inlines eq 6 and eq 7 for speed; it must compute what heading.py and
+    speed.py compute, obstacle term and slowing included."""
+    from papac_net.model import Disc, HandAgent, ModelParams, Perception, Seat
+
+    prm = ModelParams().agent
+    a = HandAgent(prm, dt=0.001)
+    a.seat(Seat("A", (0.3, 0.15), (0.0, 0.0)), place_at_rest=True)
+    a.phi, a.phi_dot, a.v, a.v_dot, a.x_s = 2.5, 0.7, 0.8, -1.5, -1.0  # mid-movement, picking
+    per = Perception(disc=Disc.FREE, disc_x=-0.6, disc_y=0.42, coactor_present=True, coactor_known=True,
+                     co_x=0.1, co_y=0.3, co_vx=0.5, co_vy=-0.6)
+    x, y, phi, phi_dot, v, v_dot = a.x, a.y, a.phi, a.phi_dot, a.v, a.v_dot
+    d_g = math.hypot(per.disc_x - x, per.disc_y - y)
+    theta_g = math.atan2(per.disc_y - y, per.disc_x - x)
+    ox, oy = per.co_x - x, per.co_y - y
+    d_o = math.hypot(ox, oy)
+    acc = heading.phi_ddot(phi, phi_dot, theta_g, d_g, [(math.atan2(oy, ox), d_o)], prm.heading)
+    closing = -(ox * per.co_vx + oy * per.co_vy) / d_o
+    assert closing > 0  # the slowing term is exercised
+    vdd = speed.v_ddot(v, v_dot, speed.target_speed(d_g, prm.speed, closing, d_o), prm.speed)
+    a.step(per)
+    assert a.phi_dot == __import__("pytest").approx(phi_dot + acc * 0.001, rel=1e-12, abs=1e-12)
+    assert a.v_dot == __import__("pytest").approx(v_dot + vdd * 0.001, rel=1e-12, abs=1e-12)
