@@ -195,9 +195,12 @@ def run(args: argparse.Namespace) -> int:
             if t0 >= next_state:
                 next_state = t0 + STATE_PERIOD_S
                 sep = cmd.separation_m if math.isfinite(cmd.separation_m) else 1000.0
+                ko = driver.keep_out
                 state_out.send(mode=str(cmd.mode), separation_m=min(sep, 1000.0),
                                s_p_m=min(cmd.s_p_m, 1000.0), v_scale=cmd.v_scale,
-                               counters=counters(), held=cmd.held)
+                               counters=counters(), held=cmd.held,
+                               keep_out=None if ko is None else
+                               {"centre": [ko.cx, ko.cy], "radius": ko.radius, "tail": [ko.ux, ko.uy]})
                 node.publish_status(t0)
             step_cost.append(time.monotonic() - t0)
         return 0

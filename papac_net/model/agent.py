@@ -23,6 +23,7 @@ import numpy as np
 
 from papac_net.model import decision
 from papac_net.model.angles import wrap
+from papac_net.model.keepout import KeepOut, approach_cap, steer_point
 from papac_net.model.params import HandModelParams
 
 _exp, _atan2, _hypot, _cos, _sin, _sqrt = math.exp, math.atan2, math.hypot, math.cos, math.sin, math.sqrt
@@ -71,6 +72,7 @@ class Perception:
     co_vx: float = 0.0
     co_vy: float = 0.0
     held: bool = False  # the motion bridge is holding my hand back (stopped or lagging)
+    keep_out: KeepOut | None = None  # where my own hand cannot go (an arm's base): go round it
 
 
 @dataclass(frozen=True, slots=True)
@@ -312,6 +314,10 @@ class HandAgent:
             gx, gy = self.pass_x, self.pass_y
         dx, dy = gx - x, gy - y
         d_g = _hypot(dx, dy)
+        ko = per.keep_out
+        if ko is not None:  # theta_g: the way round my own keep-out zone (keepout.py)
+            sx, sy = steer_point(ko, x, y, gx, gy, prm.keep_out.margin)
+            dx, dy = sx - x, sy - y
         # Eq 6, goal term (inlined from heading.goal_term: this is the hot path).
         e = phi - _atan2(dy, dx) if d_g > 1e-9 else 0.0
         if e > _PI or e <= -_PI:
@@ -334,6 +340,10 @@ class HandAgent:
         if closing > 0.0 and sp.obstacle_slowing:
             s = 1.0 - sp.k_vo * closing * _exp(-sp.c_vo * d_o)
             v_star *= s if s > 0.0 else 0.0
+        if ko is not None and _hypot(gx - ko.cx, gy - ko.cy) > ko.radius:  # (a sub-goal inside: go on)
+            cap = approach_cap(ko, x, y, phi, prm.keep_out.approach_time)
+            if v_star > cap:
+                v_star = cap
         vdd = -sp.b_v * self.v_dot - sp.k_v * (self.v - v_star)
 
         phi_dot = self.phi_dot + acc * dt

@@ -43,6 +43,14 @@ class SpeedParams:
 
 
 @dataclass(frozen=True, slots=True)
+class KeepOutParams:
+    """Going round a keep-out zone the motion bridge reports (an arm's base; keepout.py)."""
+
+    margin: float = param(0.08, "m", "ours: PAPAc's turning lag on a path along the zone's tangent (docs/model.md)", "nonneg", "steer round the zone at its radius plus this")
+    approach_time: float = param(0.15, "s", "ours: about the speed loop's response time (eq 7)", "positive", "speed toward the zone's centre at most (distance to its edge) / this")
+
+
+@dataclass(frozen=True, slots=True)
 class DecisionParams:
     """Eqs 8-10: affordance dynamics of the pick and the pass decisions.
 
@@ -100,6 +108,7 @@ class HandModelParams:
     decision: DecisionParams = field(default_factory=DecisionParams)
     passing: PassParams = field(default_factory=PassParams)
     noise: NoiseParams = field(default_factory=NoiseParams)
+    keep_out: KeepOutParams = field(default_factory=KeepOutParams)
     arrive_distance: float = param(0.01, "m", "ours", "positive", "a sub-movement ends this close to its goal")
     make_room: float = param(0.0, "m", "ours: the simulated human pulls its resting hand back from a hand closing in; PAPAc: off", "nonneg", "while resting, keep the rest goal at least this far from the co-actor's hand")
 

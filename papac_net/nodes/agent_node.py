@@ -33,6 +33,7 @@ from typing import Any
 
 from papac_net.config import load_toml
 from papac_net.model import Goal, HandAgent, ModelParams, Perception, Seat
+from papac_net.model.keepout import KeepOut
 from papac_net.nodes.node import Node, setup_logging
 from papac_net.sim import fill_perception
 from papac_net.task import load_task_config
@@ -100,6 +101,7 @@ class Inputs:
         self.actual_arrival = -1e9
         self.bridge_mode = "tracking"
         self.bridge_held = False
+        self.keep_out: KeepOut | None = None  # the arm's, from bridge/<id>/state
 
 
 def run(args: argparse.Namespace) -> int:
@@ -151,9 +153,16 @@ def run(args: argparse.Namespace) -> int:
                 inp.actual_arrival = time.monotonic()
 
         def on_bridge(key: str, msg: dict[str, Any]) -> None:
+            ko = msg.get("keep_out")
+            try:
+                keep_out = None if ko is None else KeepOut(*ko["centre"], ko["radius"], *ko["tail"])
+            except ValueError as e:  # well-formed on the wire but not a zone (e.g. a zero tail)
+                node.inbox.reject(c.Kind.BRIDGE_STATE, key, str(e))
+                return
             with inp.lock:
                 inp.bridge_mode = msg["mode"]
                 inp.bridge_held = bool(msg.get("held", False))
+                inp.keep_out = keep_out
         node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me), on_actual)
         node.subscribe(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me), on_bridge)
     setpoint = node.outbox(c.Kind.AGENT_SETPOINT, c.agent_setpoint_key(table, me))
@@ -186,6 +195,7 @@ def run(args: argparse.Namespace) -> int:
             trial_now = v.trial
             real = inp.actual if now - inp.actual_arrival <= ACTUAL_STALE_S else None
             stopped = inp.bridge_mode in STOP_MODES or inp.bridge_held
+            per.keep_out = inp.keep_out
         if my_side is not None and my_side != seat["side"]:
             sl = layout.side(my_side)
             first = seat["side"] is None

@@ -544,6 +544,14 @@ class Inbox:
                 on_message(key, msg)
         return cb
 
+    def reject(self, kind: Kind | str, key: str, detail: str) -> None:
+        """Count a payload the contract accepts but its receiver cannot use (reason "value").
+
+        For checks that need more than one field (a zero-length direction, say): the
+        payload is dropped and counted like any other rejection.
+        """
+        self._reject(key, WireError("value", detail, str(kind)))
+
     def _reject(self, key: str, err: WireError) -> None:
         now = self._clock()
         with self._lock:

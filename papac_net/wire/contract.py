@@ -321,7 +321,13 @@ REGISTRY: dict[Kind, KeySpec] = {s.kind: s for s in (
          Field("v_scale", Float(0.0, 1.0), "speed scaling applied, 0..1"),
          Field("counters", MapOf(Text(64), COUNT, 64), "event counters (stops, rejections, ...)"),
          Field("held", Bool(), "the bridge is holding the hand back from the setpoint (stopped, or slowed "
-               "and lagging); the agent re-anchors to the actual hand", required=False)),
+               "and lagging); the agent re-anchors to the actual hand", required=False),
+         Field("keep_out", Struct((
+             Field("centre", _pos(2), "[x, y] of the disc's centre (the arm's base axis)"),
+             Field("radius", Float(0.001, 2.0, "m"), "the disc's radius"),
+             Field("tail", Vec(2, 1.0, ""), "unit [x, y] from the centre toward the arm's edge: no passing that side"),
+         )), "where the arm's tool point cannot go near its own base, for the agent to steer round "
+             "(papac_net/model/keepout.py); absent for a driver with no body (the avatar)", required=False)),
         max_bytes=LARGE_MAX_BYTES,
     ),
     KeySpec(

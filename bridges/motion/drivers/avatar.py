@@ -20,6 +20,7 @@ class AvatarDriver:
     def __init__(self, start: Vec3, period_s: float = 0.001) -> None:
         self.name = "avatar"
         self.period_s = period_s
+        self.keep_out = None  # a rendered hand has no body to go round
         self._p: Vec3 = check_vec3("start", start)
         self._running = False
 

@@ -29,6 +29,9 @@ Contract:
   reachable point, within its joint and speed limits) and ``actual`` shows the result.
 * ``stop`` is idempotent and safe to call from a ``finally`` even after a failed
   ``start``.
+* ``keep_out`` describes where the tool point cannot go near the arm's own body (its
+  base), or is None.  The bridge publishes it and the agent steers round it
+  (papac_net/model/keepout.py); it is the arm's shape, so it is the driver's to know.
 
 See docs/drivers.md for how a real arm (UR RTDE, Franka) fits behind this.
 """
@@ -37,6 +40,8 @@ from __future__ import annotations
 
 import math
 from typing import Protocol, Sequence, runtime_checkable
+
+from papac_net.model.keepout import KeepOut
 
 Vec3 = tuple[float, float, float]
 
@@ -54,6 +59,9 @@ class Driver(Protocol):
 
     period_s: float
     """Control period (s) the driver expects ``command`` at; the bridge loops at this rate."""
+
+    keep_out: KeepOut | None
+    """The zone round the arm's base the tool point should be steered round (table frame), or None."""
 
     def start(self) -> None:
         """Connect and make the arm ready to follow commands (blocking, may take seconds).

@@ -39,6 +39,7 @@ import mujoco
 import numpy as np
 
 from bridges.motion.drivers.base import DriverError, Vec3, check_vec3
+from papac_net.model.keepout import KeepOut
 
 MODEL_PATH = Path(__file__).with_name("sim_arm.xml")
 
@@ -78,6 +79,12 @@ KEEP_OUT_RADIUS = 0.15
 
 D4 = 0.1333 m is the hard limit for a vertical tool; the margin keeps the pan joint's
 rate finite at the boundary (it grows like 1 / sqrt(r^2 - D4^2)).
+"""
+KEEP_OUT_REPORTED = KEEP_OUT_RADIUS + 0.02
+"""Radius (m) of the keep-out the driver reports for the agent to steer round (``keep_out``).
+
+The keep-out cylinder plus 2 cm, so that a hand steered to its edge gets no setpoints
+pushed out; the agent adds its own margin for turning (KeepOutParams, docs/model.md).
 """
 ELBOW_MIN = 0.15
 """Smallest elbow bend (rad) the IK asks for, so a far setpoint never straightens the arm."""
@@ -139,6 +146,9 @@ class SimArm:
         self.period_s = float(period_s)
         self.base_pose = (bx, by, yaw)
         self.tool_length = float(tool_length)
+        # Go round the base on the table side: the tail points along the base frame's x
+        # axis, away from where the arm reaches (it reaches along -x), toward its edge.
+        self.keep_out = KeepOut(bx, by, KEEP_OUT_REPORTED, math.cos(yaw), math.sin(yaw))
 
         m = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
         m.opt.timestep = self.period_s
