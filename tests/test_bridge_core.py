@@ -28,6 +28,7 @@ from bridges.motion.bridge import (
     stoppable_speed,
 )
 from bridges.motion.limits import MotionLimits
+from limitcheck import check_stream
 from bridges.motion.separation import SeparationConfig, stop_from_speed
 from bridges.motion.smoother import Smoother
 from papac_net.config import ConfigError, load_toml
@@ -62,19 +63,9 @@ WALL_TOL_M = 0.005
 
 
 class StreamChecker:
-    """Independent limit check of a command stream, per axis.
-
-    Reported values: |v| <= max_velocity; |a| and |a_k - a_{k-1}|/dt within the
-    acceleration and jerk limits of the interval.  Positions alone: first, second and
-    third differences are mean velocities, accelerations and jerks (exact bounds for any
-    C^2 piecewise-cubic motion).  Consistency: the reported v must match the positions
-    within the trapezoid error j dt^2/12, the reported a the velocities within j dt.
-
-    Tolerance: 1e-6 relative on every limit (ruckig's profiles sit exactly on their
-    limits; rounding lands either side), plus 16 eps |p|max / dt^n for the rounding of an
-    n-th difference (at |p| <= 1 m, 1 ms: 4e-12 m/s, 4e-9 m/s^2, 4e-6 m/s^3), far below
-    any real violation (a 1 mm jump is a 1e6 m/s^3 third difference).
-    """
+    """Collects a command stream for ``limitcheck.check_stream``, marking the intervals
+    that may use the braking limits (within SETTLE periods of a stop, a drop of v_scale
+    or a ruckig failure answered by braking)."""
 
     def __init__(self, first: Command) -> None:
         self.p, self.v, self.a = [first.p], [first.v], [first.a]
@@ -94,34 +85,7 @@ class StreamChecker:
         self.braking.append(self._since_event < SETTLE)
 
     def check(self) -> None:
-        p, v, a = np.array(self.p), np.array(self.v), np.array(self.a)
-        braking = np.array(self.braking)
-        n = len(p)
-        eps = np.finfo(float).eps * max(1.0, float(np.abs(p).max()))
-        a_env = np.where(braking[:, None], AB, AMAX)
-        j_env = np.where(braking[:, None], JB, JMAX)
-        rel = 1.0 + 1e-6
-        assert np.all(np.isfinite(p) & np.isfinite(v) & np.isfinite(a)), "non-finite command"
-        assert np.all(np.abs(v) <= VMAX * rel + 1e-12), f"velocity above max_velocity: {np.abs(v).max(axis=0)}"
-        bad = np.abs(a[1:]) > a_env[1:] * rel + 1e-9
-        assert not bad.any(), f"acceleration above limit at {np.argwhere(bad)[0]}"
-        bad = np.abs(np.diff(a, axis=0)) / DT > j_env[1:] * rel + 1e-6
-        assert not bad.any(), f"jerk (from reported a) above limit at {np.argwhere(bad)[0]}"
-        d1 = np.diff(p, axis=0) / DT
-        assert np.all(np.abs(d1) <= VMAX * rel + 16 * eps / DT), "mean velocity from positions above max_velocity"
-        if n >= 3:
-            d2 = np.diff(p, 2, axis=0) / DT**2
-            bad = np.abs(d2) > np.maximum(a_env[1:-1], a_env[2:]) * rel + 16 * eps / DT**2
-            assert not bad.any(), f"acceleration from positions above limit at {np.argwhere(bad)[0]}"
-        if n >= 4:
-            d3 = np.diff(p, 3, axis=0) / DT**3
-            env3 = np.maximum(np.maximum(j_env[1:-2], j_env[2:-1]), j_env[3:])
-            bad = np.abs(d3) > env3 * rel + 16 * eps / DT**3
-            assert not bad.any(), f"jerk from positions above limit at {np.argwhere(bad)[0]}: {d3[bad][:3]}"
-        bad = np.abs(d1 - (v[1:] + v[:-1]) / 2.0) > j_env[1:] * DT**2 / 12.0 * rel + 16 * eps / DT + 1e-12
-        assert not bad.any(), f"reported velocity inconsistent with positions at {np.argwhere(bad)[0]}"
-        bad = np.abs(np.diff(v, axis=0) / DT - (a[1:] + a[:-1]) / 2.0) > j_env[1:] * DT * rel + 1e-9
-        assert not bad.any(), f"reported acceleration inconsistent with velocities at {np.argwhere(bad)[0]}"
+        check_stream(self.p, self.v, self.a, self.braking, DT, LIM)
 
 
 def _cmd(p, v=(0.0, 0.0, 0.0), a=(0.0, 0.0, 0.0), mode=Mode.TRACKING, s=1.0) -> Command:

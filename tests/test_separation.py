@@ -216,6 +216,25 @@ def test_slowed_scale_decreases_with_closeness_and_keeps_the_condition():
     assert scales[0] > 5 * scales[-1]
 
 
+def test_passing_a_still_hand_close_by_settles_at_a_useful_speed_and_keeps_the_condition():
+    """The robot passes a resting hand 0.18 m away (C + Z = 0.14 m), moving across the line
+    of centres, so only its stop counts.  Iterate the bridge's loop on v_scale alone (the
+    speed the scale allows is the speed of the next period) until it settles: it must
+    settle above a crawl and, with ruckig's own stop from that speed, keep S_p below the
+    separation.  With phi = margin / band alone it settled at 0.10 m/s."""
+    m = _monitor()
+    sm = Smoother(LIM, DT)
+    sep, u = 0.18, 0.0  # from rest: the scale lets it speed up to where it settles
+    for _ in range(200):
+        est = sm.stopping((0, 0, 0), (0.0, u, 0.0), (0, 0, 0))  # along y: across the line to the human
+        d = _at(m, sep, (0.0, u, 0.0), (0, 0, 0), est.time_s, est.distance_m)
+        assert d.state is SsmState.SLOWED, d
+        u = d.v_scale * LIM.max_speed
+    assert 0.25 < u < 0.5, u
+    est = sm.stopping((0, 0, 0), (0.0, u, 0.0), (0, 0, 0))
+    assert _at(m, sep, (0.0, u, 0.0), (0, 0, 0), est.time_s, est.distance_m).protective_distance_m < sep
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.floats(0.0, 2.5), st.floats(0.0, 0.6), st.floats(0.01, 3.0), st.floats(0.0, 1.0))
 def test_slowed_scale_solves_the_budget(v_h, t_r, budget, phi):

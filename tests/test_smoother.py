@@ -16,6 +16,7 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from bridges.motion.limits import MotionLimits
+from limitcheck import check_stream
 from bridges.motion.separation import stop_from_speed
 from bridges.motion.smoother import (
     MIN_V_SCALE,
@@ -47,21 +48,10 @@ SETTLE = int(round(SETTLE_S / DT))
 
 
 class LimitChecker:
-    """Independent check of an output stream (p, v, a per period) against limit envelopes.
+    """Collects an output stream (p, v, a per period) for ``limitcheck.check_stream``.
 
-    Per interval k (between output k-1 and k) the caller states whether the braking
-    limits may apply.  Position-only bounds are exact for any C^2 piecewise-cubic
-    motion with |jerk| <= J: a first difference / dt is a mean velocity, a second
-    difference / dt^2 a weighted mean of the acceleration over two intervals, a third
-    difference / dt^3 a weighted mean of the jerk over three intervals.  The reported v
-    must agree with the positions within the trapezoid error J dt^2/12, the reported a
-    with the velocities within J dt (at most two jerk switches per period).
-
-    Tolerance: 1e-6 relative on every limit (ruckig's profiles sit exactly on their
-    limits, rounding lands either side), plus the rounding of the differences
-    themselves, 16 eps |p|max / dt^n (8 ulps per n-th difference, doubled).  At |p| <= 3 m
-    and dt = 1 ms that is 1e-11 m/s, 1e-8 m/s^2 and 1e-5 m/s^3: far below anything a
-    real violation would produce.
+    Per sample the caller states whether the interval ending there may use the braking
+    limits, and a velocity scale that must hold there (or None).
     """
 
     def __init__(self, dt: float = DT) -> None:
@@ -81,47 +71,7 @@ class LimitChecker:
         self.braking.append(braking_allowed); self.vcap.append(vcap)
 
     def check(self) -> None:
-        dt = self.dt
-        p, v, a = np.array(self.p), np.array(self.v), np.array(self.a)
-        braking = np.array(self.braking)
-        n = len(p)
-        eps = np.finfo(float).eps * max(1.0, float(np.abs(p).max()))
-        a_env = np.where(braking[:, None], AB, AMAX)        # per interval ending at k
-        j_env = np.where(braking[:, None], JB, JMAX)
-        rel = 1.0 + 1e-6
-
-        # Reported values.
-        assert np.all(np.abs(v) <= VMAX * rel + 1e-12), f"velocity above max_velocity: {np.abs(v).max(axis=0)}"
-        bad = np.abs(a[1:]) > a_env[1:] * rel + 1e-9
-        assert not bad.any(), f"acceleration above limit at sample {np.argwhere(bad)[0]}"
-        jerk = np.diff(a, axis=0) / dt
-        bad = np.abs(jerk) > j_env[1:] * rel + 1e-6
-        assert not bad.any(), f"jerk (from reported a) above limit at {np.argwhere(bad)[0]}: {jerk[bad][:3]}"
-        for k, cap in enumerate(self.vcap):
-            if cap is not None:
-                assert np.all(np.abs(v[k]) <= VMAX * cap * rel + 1e-9), f"speed {v[k]} above the scaled cap {cap} at {k}"
-
-        # Positions alone.
-        d1 = np.diff(p, axis=0) / dt
-        assert np.all(np.abs(d1) <= VMAX * rel + 16 * eps / dt), "mean velocity from positions above max_velocity"
-        if n >= 3:
-            d2 = np.diff(p, 2, axis=0) / dt**2
-            env2 = np.maximum(a_env[1:-1], a_env[2:])
-            bad = np.abs(d2) > env2 * rel + 16 * eps / dt**2
-            assert not bad.any(), f"acceleration from positions above limit at {np.argwhere(bad)[0]}"
-        if n >= 4:
-            d3 = np.diff(p, 3, axis=0) / dt**3
-            env3 = np.maximum(np.maximum(j_env[1:-2], j_env[2:-1]), j_env[3:])
-            bad = np.abs(d3) > env3 * rel + 16 * eps / dt**3
-            assert not bad.any(), f"jerk from positions above limit at {np.argwhere(bad)[0]}: {d3[bad][:3]}"
-
-        # Reported v and a against the positions.
-        trap = (v[1:] + v[:-1]) / 2.0
-        bad = np.abs(d1 - trap) > j_env[1:] * dt**2 / 12.0 * rel + 16 * eps / dt + 1e-12
-        assert not bad.any(), f"reported velocity inconsistent with positions at {np.argwhere(bad)[0]}"
-        dv = np.diff(v, axis=0) / dt
-        bad = np.abs(dv - (a[1:] + a[:-1]) / 2.0) > j_env[1:] * dt * rel + 1e-9
-        assert not bad.any(), f"reported acceleration inconsistent with velocities at {np.argwhere(bad)[0]}"
+        check_stream(self.p, self.v, self.a, self.braking, self.dt, LIM, self.vcap)
 
 
 def _constant_accel_stream(acc: float, n: int = 6, jump_at: int | None = None) -> LimitChecker:

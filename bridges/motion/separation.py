@@ -257,14 +257,20 @@ class SeparationMonitor:
 
         S_p as a function of the robot's speed u is S_h + R(u), with S_h = v_h T_r + C +
         Z_d + Z_r and R(u) = u T_r + v_h T(u) + B(u) (T, B: stop from speed u at the weakest
-        braking limits).  The robot may use the fraction margin/band of its budget
-        separation - S_h: the largest u with R(u) <= (margin/band)(separation - S_h) gives
-        v_scale = u / max_speed.
+        braking limits).  The robot may use the fraction phi = margin / min(band, room) of
+        its room = separation - S_h: the largest u with R(u) <= phi room gives v_scale =
+        u / max_speed.
         """
         c = self._cfg
         s_h = v_h * t_r + c.intrusion_distance_m + c.human_uncertainty_m + c.robot_uncertainty_m
-        phi = min(max(margin_m / c.slow_band_m, 0.0), 1.0)
-        budget = phi * (separation_m - s_h)
+        room = separation_m - s_h
+        if room <= 0.0:
+            return 0.0
+        # margin / band, but never less than margin / room: close to a still hand the
+        # whole room is smaller than the band, and margin / band alone would leave the
+        # robot crawling (0.1 m/s past a resting hand 0.18 m away, with C + Z = 0.14 m).
+        phi = min(max(margin_m / min(c.slow_band_m, room), 0.0), 1.0)
+        budget = phi * room
         if budget <= 0.0:
             return 0.0
         u = self._speed_for_budget(budget, v_h, t_r)

@@ -83,7 +83,7 @@ class PassParams:
     spread_median: float = param(0.03, "m", "ours; paper: log-normal variation", "positive", "median radial offset from the cluster centre")
     spread_sigma: float = param(0.5, "1", "ours; paper: log-normal variation", "positive", "log-normal shape of the radial offset")
     release_distance: float = param(0.05, "m", "paper: release at a fixed distance", "positive", "lift when this close to the pass location")
-    lift_height: float = param(0.1, "m", "paper: small change along z; twice contact_height", "positive", "hand height while releasing")
+    lift_height: float = param(0.06, "m", "paper: small change along z; twice contact_height", "positive", "hand height while releasing")
     lift_tau: float = param(0.04, "s", "ours", "positive", "time constant of the hand's z")
     clearance: float = param(0.1, "m", "ours: twice the contact radius", "positive", "stay lifted until this far from the released disc")
     held_release_distance: float = param(0.3, "m", "ours: safety monitoring may stop the hand short of the pass location", "positive", "release when the bridge holds the hand this close to the pass location")

@@ -40,7 +40,7 @@ class Layout:
     target_colours: tuple[str, ...] = param(("red", "yellow", "green", "blue", "purple"), "", "paper: a colour per target (green in the middle)", doc="colour of each target's discs")
     target_radius: float = param(0.03, "m", "ours", "positive", "disc centre this close to the target completes the trial")
     contact_radius: float = param(0.05, "m", "ours: hand touches the disc's rim", "positive", "hand this close to the disc centre picks it up")
-    contact_height: float = param(0.05, "m", "ours: above the sim arm's z error near its base (4 cm)", "positive", "a hand above this height touches nothing (and releases a held disc)")
+    contact_height: float = param(0.03, "m", "ours: 3x the sim arm's worst height error while carrying (9 mm, docs/model.md)", "positive", "a hand above this height touches nothing (and releases a held disc)")
     side_A: SideLayout = field(default_factory=SideLayout)
     side_B: SideLayout = field(default_factory=lambda: SideLayout(rest_centre=(0.3, 0.686)))
 
