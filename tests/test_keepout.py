@@ -142,3 +142,42 @@ def test_no_zone_means_the_same_steps():
     a, _ = run_to_disc(None, (0.3, 0.15), (-0.6, 0.4), 5)
     b, _ = run_to_disc(KeepOut(5.0, 5.0, 0.1, 0.0, -1.0), (0.3, 0.15), (-0.6, 0.4), 5)  # far away
     assert a == b
+
+
+def test_the_agent_node_reads_the_zone_from_the_bridge_state_and_refuses_a_bad_one():
+    from papac_net.nodes.agent_node import keep_out_from_wire
+    from papac_net.wire.codec import decode, encode
+
+    sent = {"mode": "tracking", "separation_m": 1.0, "s_p_m": 0.2, "v_scale": 1.0, "counters": {},
+            "keep_out": {"centre": [-0.14, 0.26], "radius": 0.17, "tail": [0.0, -1.0]}}
+    msg = decode("bridge_state", encode("bridge_state", seq=0, **sent))
+    assert keep_out_from_wire(msg["keep_out"]) == KeepOut(-0.14, 0.26, 0.17, 0.0, -1.0)
+    assert keep_out_from_wire(None) is None
+    with pytest.raises(ValueError, match="unit vector"):
+        keep_out_from_wire({"centre": [0.0, 0.0], "radius": 0.2, "tail": [0.0, 0.0]})
+
+
+def test_a_sub_goal_in_the_margin_is_reached_round_the_zone_itself():
+    """A resting spot 0.24 m from the base axis lies inside the zone grown by PAPAc's 0.08 m
+    margin: every line to it enters the grown disc, so the way round is the zone's own
+    edge (and a cap on the approach that never lets the hand reach it would deadlock)."""
+    margin = ModelParams().agent.keep_out.margin
+    goal = (0.1, 0.25)
+    assert ARM.radius < math.hypot(goal[0] - ARM.cx, goal[1] - ARM.cy) < ARM.radius + margin
+    for start in ((-0.6, 0.3), (-0.6, 0.45), (-0.4, 0.1), (-0.3, 0.55)):
+        assert blocked(ARM, *start, *goal, margin)
+        sx, sy = steer_point(ARM, *start, *goal, margin)
+        assert math.hypot(sx - ARM.cx, sy - ARM.cy) == pytest.approx(ARM.radius, abs=1e-9)
+        # And PAPAc's own dynamics get there, round the table side, outside the cylinder.
+        agent = HandAgent(ModelParams().agent, dt=0.001, seed=1)
+        agent.seat(Seat("A", goal, (0.0, 0.0)), place_at_rest=False)
+        agent.new_trial()
+        agent.x, agent.y, agent.phi = start[0], start[1], 0.0
+        per = Perception(disc=Disc.ABSENT, coactor_present=False, keep_out=ARM)
+        path = [(agent.x, agent.y)]
+        for _ in range(4000):
+            agent.step(per)
+            path.append((agent.x, agent.y))
+        assert math.hypot(agent.x - goal[0], agent.y - goal[1]) < 0.01, (start, agent.x, agent.y)
+        assert not any(crosses_tail(ARM, p, q) for p, q in zip(path, path[1:])), start
+        assert min(math.hypot(x - ARM.cx, y - ARM.cy) for x, y in path) > 0.15

@@ -14,11 +14,14 @@ docs/keys.md) and the agent goes round it:
   per trial (rest -> disc -> target -> rest circles the base otherwise).
 * While the straight line from the hand to its sub-goal is blocked (it cuts the disc or
   crosses the tail), eq 6's goal direction theta_g points at the tangent to the disc on
-  the side away from the tail instead of at the sub-goal.  The hand then runs along the
-  tangent, round the disc, and heads for the sub-goal once the line is clear.  Eq 7 (the
-  speed) still uses the distance to the sub-goal itself.
-* A sub-goal inside the disc is never blocked (the task put it there; the arm does its
-  best), and a hand inside the disc steers out along the disc's edge, away from the tail.
+  the side whose way round does not cross the tail, instead of at the sub-goal.  The
+  hand then runs along the tangent, round the disc, and heads for the sub-goal once the
+  line is clear.  Eq 7 (the speed) still uses the distance to the sub-goal itself, but
+  the speed toward the centre is capped (:func:`approach_cap`) while eq 6 turns.
+* The agent goes round the disc grown by a margin (its turning lag), or round the disc
+  itself when the sub-goal lies in that margin.  A sub-goal inside the disc is never
+  blocked (the task put it there; the arm does its best), and a hand inside the disc
+  steers out along the tangent to its edge, the way round.
 
 Eq 6's own obstacle term cannot do this: it repels in proportion to the angle between
 the heading and the obstacle, so a hand heading straight at the base is hardly turned
@@ -59,10 +62,18 @@ class KeepOut:
             raise ValueError(f"keep_out.tail: expected a unit vector, got ({self.ux}, {self.uy})")
 
 
+def _radius(ko: KeepOut, gx: float, gy: float, margin: float) -> float:
+    """The disc to go round (m): the zone grown by ``margin``, or the zone itself when the
+    sub-goal (gx, gy) lies in the margin (every way to it enters the grown disc)."""
+    grown = ko.radius + margin
+    return grown if _hypot(gx - ko.cx, gy - ko.cy) > grown else ko.radius
+
+
 def blocked(ko: KeepOut, x: float, y: float, gx: float, gy: float, margin: float = 0.0) -> bool:
     """Does the straight line from the hand (x, y) to the sub-goal (gx, gy) (m) cut the zone
     (its disc grown by ``margin``, m) or cross its tail?"""
-    cx, cy, r = ko.cx, ko.cy, ko.radius + margin
+    cx, cy = ko.cx, ko.cy
+    r = _radius(ko, gx, gy, margin)
     if _hypot(gx - cx, gy - cy) <= r:
         return False  # a sub-goal inside the disc: go straight for it
     dx, dy = gx - x, gy - y
@@ -121,7 +132,7 @@ def steer_point(ko: KeepOut, x: float, y: float, gx: float, gy: float, margin: f
     """
     if not blocked(ko, x, y, gx, gy, margin):
         return gx, gy
-    cx, cy, r = ko.cx, ko.cy, ko.radius + margin
+    cx, cy, r = ko.cx, ko.cy, _radius(ko, gx, gy, margin)
     sense = _sense(ko, x, y, gx, gy)
     ox, oy = x - cx, y - cy
     d = _hypot(ox, oy)
