@@ -2,8 +2,26 @@
 motion bridge with the MuJoCo arm, each its own process over Zenoh on loopback."""
 
 import json
+import math
 import subprocess
 import sys
+
+from bridges.motion.drivers.sim_arm import default_base_pose
+
+
+def tail_crossings(path, side: str) -> int:
+    """How often a hand path (t, x, y, z samples) passes between the arm's base and its edge:
+    crosses the ray from the base axis along the base frame's x axis (toward the edge)."""
+    bx, by, yaw = default_base_pose(side)
+    ux, uy = math.cos(yaw), math.sin(yaw)
+    n = 0
+    for (_, x0, y0, _), (_, x1, y1, _) in zip(path, path[1:]):
+        a = -(x0 - bx) * uy + (y0 - by) * ux  # signed distances from the ray's line
+        b = -(x1 - bx) * uy + (y1 - by) * ux
+        if a * b < 0.0:
+            s = a / (a - b)
+            n += (x0 + s * (x1 - x0) - bx) * ux + (y0 + s * (y1 - y0) - by) * uy > 0.0
+    return n
 
 
 def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path):
@@ -22,3 +40,9 @@ def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path):
     assert s["separation_violations"] == 0
     assert s["min_separation_m"] is not None and s["tracking_error_p99_m"] is not None
     assert s["restarts"] == {"task": 0, "agent": 0, "tracker": 0, "bridge": 0}
+    # The arm reports its keep-out and PAPAc goes round its base on the table side: the
+    # measured hand never passes between the base and the edge (before the keep-out, a
+    # fifth of straight paths between task points did).
+    trials = [json.loads(line) for line in (tmp_path / "run" / "trials.jsonl").read_text().splitlines()]
+    assert len(trials) >= 30
+    assert sum(tail_crossings(r["paths"]["papac"], r["sides"]["papac"]) for r in trials) == 0

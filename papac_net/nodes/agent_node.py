@@ -104,6 +104,98 @@ class Inputs:
         self.keep_out: KeepOut | None = None  # the arm's, from bridge/<id>/state
 
 
+
+def keep_out_from_wire(ko: dict[str, Any] | None) -> KeepOut | None:
+    """The zone in a decoded ``bridge/<id>/state`` ``keep_out`` field (None: no zone).
+
+    ValueError for one the contract lets through but that is no zone (a tail that is not
+    a unit vector): the caller rejects the payload.
+    """
+    if ko is None:
+        return None
+    (cx, cy), (ux, uy) = ko["centre"], ko["tail"]
+    return KeepOut(cx, cy, ko["radius"], ux, uy)
+
+
+class AgentLoop:
+    """One agent's period: perceive the latest inputs, integrate the model up to now, publish.
+
+    The node's loop calls :meth:`tick` at the rate; with ``--trigger sample`` the tracker
+    callback calls it too (no thread hop), hence :attr:`lock`.
+    """
+
+    def __init__(self, me: str, agent: HandAgent, inp: Inputs, layout: Any, node: Node, stale_s: float,
+                 setpoint: Any, state: Any, actual: Any | None) -> None:
+        self.me, self.agent, self.inp, self.layout = me, agent, inp, layout
+        self.log, self.inbox, self.stale_s = node.log, node.inbox, stale_s
+        self.setpoint, self.state, self.actual = setpoint, state, actual  # outboxes; actual None when bridged
+        self.per = Perception()
+        self.side: str | None = None  # where the task last seated us
+        self.trial = -1  # the trial new_trial() was last called for
+        self.model_t = time.monotonic()  # the wall-clock time the model has been integrated to
+        self.next_state = 0.0
+        self.lock = threading.Lock()
+
+    def tick(self, now: float) -> None:
+        """Perceive, integrate up to ``now`` (monotonic s), publish."""
+        agent, inp, per = self.agent, self.inp, self.per
+        with inp.lock:
+            v = inp.view
+            my_side = v.sides.get(self.me)
+            new_trial = v.trial != self.trial and v.phase in ("free", "held")
+            fresh = inp.present and now - inp.co_arrival <= self.stale_s
+            fill_perception(per, self.me, v, inp.co if fresh else None, present=inp.present)
+            src_seq = inp.co_seq if fresh else -1
+            anchor = v.hands.get(self.me)
+            trial_now = v.trial
+            real = inp.actual if now - inp.actual_arrival <= ACTUAL_STALE_S else None
+            stopped = inp.bridge_mode in STOP_MODES or inp.bridge_held
+            per.keep_out = inp.keep_out
+        if my_side is not None and my_side != self.side:
+            sl = self.layout.side(my_side)
+            first = self.side is None
+            agent.seat(Seat(my_side, sl.rest_centre, sl.rest_size), place_at_rest=True)
+            if first and anchor is not None:
+                agent.reanchor(*anchor)  # a restart: pick up where the task last saw us
+            self.side = my_side
+            self.log.info("standing on side %s", my_side)
+        if new_trial:
+            self.trial = trial_now
+            agent.new_trial()
+        if real is not None:
+            lag = ((agent.x - real[0]) ** 2 + (agent.y - real[1]) ** 2) ** 0.5
+            per.held = stopped or lag > (REANCHOR_LAG_RELEASING_M if agent.releasing else REANCHOR_LAG_M)
+            if per.held:
+                agent.reanchor(real[0], real[1], speed=real[3])
+        else:
+            per.held = False
+        cap = int(MAX_CATCH_UP_S / agent.dt)
+        if self.side is not None:
+            steps = min(int((now - self.model_t) / agent.dt), cap)
+            for _ in range(steps):
+                agent.step(per)
+            self.model_t = now if steps == cap else self.model_t + steps * agent.dt
+        else:
+            self.model_t = now  # not seated yet: nothing to integrate
+        pos, vel = agent.position, agent.velocity
+        self.setpoint.send(p=list(pos), vel=list(vel), src_seq=src_seq)
+        if self.actual is not None:
+            self.actual.send(p=list(pos), vel=list(vel))
+        if now >= self.next_state:
+            self.next_state = now + STATE_PERIOD_S
+            self.state.send(goal=GOAL_NAMES[agent.goal], x_s=agent.x_s, x_p=agent.x_p, alpha_s=agent.alpha_s,
+                            alpha_p=agent.alpha_p, coactor_present=per.coactor_present, coactor_fresh=fresh,
+                            rejected=self.inbox.rejected_counts())
+
+    def safe_tick(self) -> None:
+        """:meth:`tick` now, logging (never raising) whatever goes wrong in one period."""
+        with self.lock:
+            try:
+                self.tick(time.monotonic())
+            except Exception:  # a control loop never dies of one bad period: log, go on
+                self.log.exception("agent tick failed")
+
+
 def run(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
     if not 1.0 <= args.rate <= 1000.0:
@@ -153,9 +245,8 @@ def run(args: argparse.Namespace) -> int:
                 inp.actual_arrival = time.monotonic()
 
         def on_bridge(key: str, msg: dict[str, Any]) -> None:
-            ko = msg.get("keep_out")
             try:
-                keep_out = None if ko is None else KeepOut(*ko["centre"], ko["radius"], *ko["tail"])
+                keep_out = keep_out_from_wire(msg.get("keep_out"))
             except ValueError as e:  # well-formed on the wire but not a zone (e.g. a zero tail)
                 node.inbox.reject(c.Kind.BRIDGE_STATE, key, str(e))
                 return
@@ -175,81 +266,19 @@ def run(args: argparse.Namespace) -> int:
         args.log_dir.mkdir(parents=True, exist_ok=True)
         sublog = (args.log_dir / f"submovements-{me}.jsonl").open("a", encoding="utf-8")
 
-    per = Perception()
-    seat = {"side": None, "trial": -1}
+    loop = AgentLoop(me, agent, inp, layout, node, args.stale, setpoint, state, actual)
     period = 1.0 / args.rate
-    clock = {"model_t": time.monotonic(), "next_state": 0.0}
-    tick_lock = threading.Lock()
-
-    def tick(now: float) -> None:
-        """Perceive, integrate up to ``now``, publish.  Called by the loop at the rate and,
-        with ``--trigger sample``, straight from the tracker callback (no thread hop)."""
-        with inp.lock:
-            v = inp.view
-            my_side = v.sides.get(me)
-            new_trial = v.trial != seat["trial"] and v.phase in ("free", "held")
-            fresh = inp.present and now - inp.co_arrival <= args.stale
-            fill_perception(per, me, v, inp.co if fresh else None, present=inp.present)
-            src_seq = inp.co_seq if fresh else -1
-            anchor = v.hands.get(me)
-            trial_now = v.trial
-            real = inp.actual if now - inp.actual_arrival <= ACTUAL_STALE_S else None
-            stopped = inp.bridge_mode in STOP_MODES or inp.bridge_held
-            per.keep_out = inp.keep_out
-        if my_side is not None and my_side != seat["side"]:
-            sl = layout.side(my_side)
-            first = seat["side"] is None
-            agent.seat(Seat(my_side, sl.rest_centre, sl.rest_size), place_at_rest=True)
-            if first and anchor is not None:
-                agent.reanchor(*anchor)  # a restart: pick up where the task last saw us
-            seat["side"] = my_side
-            node.log.info("standing on side %s", my_side)
-        if new_trial:
-            seat["trial"] = trial_now
-            agent.new_trial()
-        if real is not None:
-            lag = ((agent.x - real[0]) ** 2 + (agent.y - real[1]) ** 2) ** 0.5
-            per.held = stopped or lag > (REANCHOR_LAG_RELEASING_M if agent.releasing else REANCHOR_LAG_M)
-            if per.held:
-                agent.reanchor(real[0], real[1], speed=real[3])
-        else:
-            per.held = False
-        cap = int(MAX_CATCH_UP_S / agent.dt)
-        if seat["side"] is not None:
-            steps = min(int((now - clock["model_t"]) / agent.dt), cap)
-            for _ in range(steps):
-                agent.step(per)
-            clock["model_t"] = now if steps == cap else clock["model_t"] + steps * agent.dt
-        else:
-            clock["model_t"] = now  # not seated yet: nothing to integrate
-        pos, vel = agent.position, agent.velocity
-        setpoint.send(p=list(pos), vel=list(vel), src_seq=src_seq)
-        if actual is not None:
-            actual.send(p=list(pos), vel=list(vel))
-        if now >= clock["next_state"]:
-            clock["next_state"] = now + STATE_PERIOD_S
-            state.send(goal=GOAL_NAMES[agent.goal], x_s=agent.x_s, x_p=agent.x_p, alpha_s=agent.alpha_s,
-                       alpha_p=agent.alpha_p, coactor_present=per.coactor_present, coactor_fresh=fresh,
-                       rejected=node.inbox.rejected_counts())
-
-    def safe_tick() -> None:
-        with tick_lock:
-            try:
-                tick(time.monotonic())
-            except Exception:  # a control loop never dies of one bad period: log, go on
-                node.log.exception("agent tick failed")
-
     if trigger_on_sample:
-        inp.on_sample = safe_tick
+        inp.on_sample = loop.safe_tick
     next_tick = time.monotonic()
     try:
         while not node.stopping.is_set():
             node.sleep_until(next_tick)
-            safe_tick()
+            loop.safe_tick()
             now = time.monotonic()
             node.publish_status(now)
             if sublog is not None and agent.submovements:
-                with tick_lock:
+                with loop.lock:
                     done, agent.submovements[:] = list(agent.submovements), []
                 for sm in done:
                     sublog.write(json.dumps(dataclasses.asdict(sm)) + "\n")
