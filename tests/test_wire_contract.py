@@ -380,6 +380,16 @@ def test_inbox_counts_per_key_and_reason_and_never_raises():
         inbox.guard("no_such_kind", "k")
 
 
+def test_inbox_counts_a_receiver_side_rejection_like_a_codec_one():
+    """``Inbox.reject``: a payload the contract lets through but its receiver cannot use
+    (the agent node's keep_out with a tail that is not a unit vector) is counted as "value"."""
+    inbox = Inbox(clock=FakeClock())
+    inbox.decode("tracker_hand", "k", b"\xc1")
+    inbox.reject("bridge_state", "k", "keep_out.tail: expected a unit vector, got (0.0, 0.0)")
+    assert inbox.rejections() == {"k": {"not_msgpack": 1, "value": 1}}
+    assert inbox.rejected_counts() == {"k": 2}
+
+
 def test_inbox_logs_at_most_once_per_second_per_key(caplog):
     clock = FakeClock()
     inbox = Inbox(clock=clock)
