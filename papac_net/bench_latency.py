@@ -121,7 +121,7 @@ def bench_latency(samples: int = 6000, rate_hz: float = 500.0, table: str = "ben
     def on_setpoint(sample) -> None:
         t = time.perf_counter()
         try:
-            seq = decode(c.Kind.AGENT_SETPOINT, sample.payload.to_bytes())["src_seq"]
+            seq = decode(c.Kind.AGENT_SETPOINT, sample.payload.to_bytes()).src_seq
         except Exception:
             return
         with lock:

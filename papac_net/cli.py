@@ -95,6 +95,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     elif args.what == "latency":
         from papac_net.bench_latency import bench_latency
         out = bench_latency(samples=args.samples)
+    elif args.what == "codec":
+        from papac_net.bench_codec import bench_codec
+        out = bench_codec()
     else:
         out = bench.bench_sim(trials=args.trials, seed=args.seed)
     print(json.dumps(out))
@@ -125,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(fn=cmd_fidelity)
 
     p = sub.add_parser("bench", help="benchmarks: one JSON line of figures")
-    p.add_argument("what", choices=("step", "sim", "latency", "loop"))
+    p.add_argument("what", choices=("step", "sim", "latency", "loop", "codec"))
     p.add_argument("--seconds", type=float, default=30.0, help="loop: how long to measure")
     p.add_argument("--driver", choices=("avatar", "sim-arm"), default="sim-arm", help="loop: the driver")
     p.add_argument("--samples", type=int, default=6000, help="latency: samples to send")

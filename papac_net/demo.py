@@ -146,7 +146,7 @@ class CommandWatch:
             except Exception:
                 return
             with self.lock:
-                self.checker.command(m["seq"], tuple(m["p"]), tuple(m["vel"]), tuple(m["acc"]))
+                self.checker.command(m.seq, m.p, m.vel, m.acc)
 
         def on_human(sample) -> None:
             try:
@@ -154,7 +154,7 @@ class CommandWatch:
             except Exception:
                 return
             with self.lock:
-                self.checker.human(tuple(m["p"]))
+                self.checker.human(m.p)
         self.subs = [self.session.declare_subscriber(c.bridge_command_key(args.table, AGENT_ID), on_cmd),
                      self.session.declare_subscriber(c.tracker_hand_key(args.table, HUMAN_ID), on_human)]
 

@@ -151,10 +151,12 @@ def test_the_agent_node_reads_the_zone_from_the_bridge_state_and_refuses_a_bad_o
     sent = {"mode": "tracking", "separation_m": 1.0, "s_p_m": 0.2, "v_scale": 1.0, "counters": {},
             "keep_out": {"centre": [-0.14, 0.26], "radius": 0.17, "tail": [0.0, -1.0]}}
     msg = decode("bridge_state", encode("bridge_state", seq=0, **sent))
-    assert keep_out_from_wire(msg["keep_out"]) == KeepOut(-0.14, 0.26, 0.17, 0.0, -1.0)
-    assert keep_out_from_wire(None) is None
+    assert keep_out_from_wire(msg.keep_out) == KeepOut(-0.14, 0.26, 0.17, 0.0, -1.0)
+    del sent["keep_out"]
+    assert keep_out_from_wire(decode("bridge_state", encode("bridge_state", seq=0, **sent)).keep_out) is None
+    sent["keep_out"] = {"centre": [0.0, 0.0], "radius": 0.2, "tail": [0.0, 0.0]}
     with pytest.raises(ValueError, match="unit vector"):
-        keep_out_from_wire({"centre": [0.0, 0.0], "radius": 0.2, "tail": [0.0, 0.0]})
+        keep_out_from_wire(decode("bridge_state", encode("bridge_state", seq=0, **sent)).keep_out)
 
 
 def test_a_sub_goal_in_the_margin_is_reached_round_the_zone_itself():

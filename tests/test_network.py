@@ -117,9 +117,9 @@ def test_malformed_payloads_on_every_subscribed_key_are_rejected_counted_and_sur
         assert procs.procs["task"].returncode == 0
         assert len(records(rec)) == 5 and all(r["completed"] for r in records(rec))
         want = 3 * len(bad)
-        task_rej = status[c.node_status_key(table, "task", "table")]["rejected"]
-        agent_rej = status[c.node_status_key(table, "agent", "papac")]["rejected"]
-        tracker_rej = status[c.node_status_key(table, "tracker", "human")]["rejected"]
+        task_rej = status[c.node_status_key(table, "task", "table")].rejected
+        agent_rej = status[c.node_status_key(table, "agent", "papac")].rejected
+        tracker_rej = status[c.node_status_key(table, "tracker", "human")].rejected
         # Each node counts, per key, every malformed payload on the keys it subscribes.
         assert task_rej[keys[0]] == want and task_rej[keys[1]] == want
         assert agent_rej[keys[0]] == want and agent_rej[keys[2]] == want
@@ -137,14 +137,14 @@ def test_osc_source_driven_by_python_osc_moves_the_coactors_hand_in_the_task(pro
     procs.start("tracker", "tracker-bridge", "--source", "osc", "--osc-port", str(port))
     table = procs.table
     s = open_session(connect=[procs.endpoint])
-    events: list[dict] = []
-    state: dict = {}
+    events: list = []
+    state: dict = {}  # "msg": the latest task state
     stop = threading.Event()
     try:
         s.declare_subscriber(c.task_events_key(table),
                              lambda smp: events.append(decode("task_events", bytes(smp.payload.to_bytes()))))
         s.declare_subscriber(c.task_state_key(table),
-                             lambda smp: state.update(decode("task_state", bytes(smp.payload.to_bytes()))))
+                             lambda smp: state.update(msg=decode("task_state", bytes(smp.payload.to_bytes()))))
         agent_pub = s.declare_publisher(c.hand_actual_key(table, "papac"))
 
         def agent_hand():  # a still agent hand at its rest, so the session can start
@@ -157,18 +157,18 @@ def test_osc_source_driven_by_python_osc_moves_the_coactors_hand_in_the_task(pro
         osc = SimpleUDPClient("127.0.0.1", port)
         start = (0.3, 0.686)
         assert wait_for(lambda: (osc.send_message("/papac/human/hand", [*start, 0.0]) or True)
-                        and state.get("phase") == "free", 20), procs.log("task") + procs.log("tracker")
-        disc = state["disc"]["p"]
+                        and "msg" in state and state["msg"].phase == "free", 20), procs.log("task") + procs.log("tracker")
+        disc = state["msg"].disc.p
         for i in range(1, 101):  # 1 s straight to the disc
             f = i / 100
             osc.send_message("/papac/human/hand", [start[0] + f * (disc[0] - start[0]),
                                                    start[1] + f * (disc[1] - start[1]), 0.0])
             time.sleep(0.01)
-        assert wait_for(lambda: any(e["kind"] == "pick" for e in events), 5), events
-        pick = next(e for e in events if e["kind"] == "pick")
-        assert pick["actor"] == "human"
-        assert wait_for(lambda: (state.get("disc") or {}).get("holder") == "human", 2)
-        hx, hy, _ = state["hands"]["human"]
+        assert wait_for(lambda: any(e.kind == "pick" for e in events), 5), events
+        pick = next(e for e in events if e.kind == "pick")
+        assert pick.actor == "human"
+        assert wait_for(lambda: state["msg"].disc is not None and state["msg"].disc.holder == "human", 2)
+        hx, hy, _ = state["msg"].hands["human"]
         assert math.hypot(hx - disc[0], hy - disc[1]) < 0.06
     finally:
         stop.set()

@@ -17,7 +17,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from papac_net.wire import contract as c
-from papac_net.wire.codec import REASONS, Inbox, Outbox, WireError, decode, encode
+import msgspec
+
+from papac_net.wire.codec import MESSAGE_TYPES, REASONS, UNSET, Inbox, Outbox, WireError, decode, encode
 from papac_net.wire.contract import REGISTRY, Kind
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "keys.md"
@@ -44,7 +46,7 @@ VALID: dict[Kind, dict[str, Any]] = {
                         "counters": {"protective_stops": 1}, "held": False,
                         "keep_out": {"centre": [-0.14, 0.26], "radius": 0.22, "tail": [0.0, -1.0]}},
     Kind.BRIDGE_COMMAND: {"p": [0.3, 0.7, 0.1], "vel": [0.1, 0.0, 0.0], "acc": [1.0, 0.0, -2.0]},
-    Kind.NODE_STATUS: {"accepted": {"papac/t/task/state": 120}, "rejected": {"papac/t/task/state": 2},
+    Kind.NODE_STATUS: {"accepted": {"papac/t/task/state": 120}, "rejected": {"papac/t/task/state": 2}, "errors": {},
                        "uptime_s": 12.5},
 }
 
@@ -79,36 +81,55 @@ def test_every_kind_has_a_valid_example():
 # Round trips.
 
 
+def as_wire(x: Any) -> Any:
+    """A decoded message (or part of one) back in wire form: maps and lists, UNSET gone."""
+    return msgpack.unpackb(msgspec.msgpack.encode(x))
+
+
 @pytest.mark.parametrize("kind", PAYLOAD_KINDS)
 def test_round_trip(kind):
     data = encode(kind, seq=7, t=1.7e9, **VALID[kind])
     assert len(data) <= REGISTRY[kind].max_bytes
     out = decode(kind, data)
-    assert out["v"] == 1 and out["t"] == 1.7e9 and out["seq"] == 7
+    assert type(out) is MESSAGE_TYPES[kind]
+    assert out.v == 1 and out.t == 1.7e9 and out.seq == 7
+    if REGISTRY[kind].open_fields:
+        assert out.content == VALID[kind]
+        return
     for name, value in VALID[kind].items():
-        assert out[name] == value, name
-    # Every schema field is present in the output, absent optionals as None.
+        assert as_wire(getattr(out, name)) == value, name
+    # Every schema field is an attribute of the message, absent optionals UNSET.
+    assert out.__struct_fields__ == tuple(f.name for f in c.HEADER + REGISTRY[kind].fields)
     for f in REGISTRY[kind].fields:
-        assert f.name in out
+        if f.name not in VALID[kind]:
+            assert getattr(out, f.name) is UNSET, f.name
 
 
 @pytest.mark.parametrize("kind", PAYLOAD_KINDS)
 def test_decode_of_the_raw_map(kind):
-    assert decode(kind, pack(raw(kind)))["seq"] == 7
+    assert decode(kind, pack(raw(kind))).seq == 7
+
+
+def test_messages_are_immutable_and_typed():
+    msg = decode("task_state", pack(raw(Kind.TASK_STATE)))
+    assert msg.disc.holder == "human" and msg.disc.passed_by is None and msg.target.index == 2
+    assert msg.disc.p == (-0.6, 0.4, 0.0) and msg.hands is UNSET and not msg.hands
+    with pytest.raises(AttributeError):
+        msg.phase = "done"  # type: ignore[misc]
 
 
 def test_encode_fills_v_and_t_and_takes_numpy():
     before = time.time()
     out = decode("tracker_hand", encode("tracker_hand", seq=np.int64(3), p=np.array([1, 2, 3]),
                                         vel=(np.float32(0.5), 0, 0)))
-    assert out["v"] == 1 and before <= out["t"] <= time.time() + 1
-    assert out["seq"] == 3 and out["p"] == [1.0, 2.0, 3.0] and out["vel"] == [0.5, 0.0, 0.0]
-    assert all(type(x) is float for x in out["p"])
+    assert out.v == 1 and before <= out.t <= time.time() + 1
+    assert out.seq == 3 and out.p == (1.0, 2.0, 3.0) and out.vel == (0.5, 0.0, 0.0)
+    assert all(type(x) is float for x in out.p)
 
 
-def test_optional_absent_or_nil_decodes_to_none_and_encode_omits_it():
-    assert decode("tracker_hand", pack(raw(Kind.TRACKER_HAND, vel=...)))["vel"] is None
-    assert decode("tracker_hand", pack(raw(Kind.TRACKER_HAND, vel=None)))["vel"] is None
+def test_optional_absent_is_unset_nil_is_refused_and_encode_omits_none():
+    assert decode("tracker_hand", pack(raw(Kind.TRACKER_HAND, vel=...))).vel is UNSET
+    assert reason_of(Kind.TRACKER_HAND, pack(raw(Kind.TRACKER_HAND, vel=None))) == "type"
     data = encode("tracker_hand", seq=0, p=[0, 0, 0], vel=None)
     assert "vel" not in msgpack.unpackb(data)
 
@@ -117,11 +138,11 @@ def test_nullable_must_be_present():
     state = raw(Kind.TASK_STATE)
     del state["disc"]["passed_by"]
     assert reason_of(Kind.TASK_STATE, pack(state)) == "missing"
-    assert decode("task_state", pack(raw(Kind.TASK_STATE, disc=None, target=None)))["disc"] is None
+    assert decode("task_state", pack(raw(Kind.TASK_STATE, disc=None, target=None))).disc is None
 
 
 def test_int_accepted_as_float_but_bool_is_not_a_number():
-    assert decode("agent_state", pack(raw(Kind.AGENT_STATE, x_s=2)))["x_s"] == 2.0
+    assert decode("agent_state", pack(raw(Kind.AGENT_STATE, x_s=2))).x_s == 2.0
     assert reason_of(Kind.AGENT_STATE, pack(raw(Kind.AGENT_STATE, x_s=True))) == "type"
     assert reason_of(Kind.TRACKER_HAND, pack(raw(Kind.TRACKER_HAND, seq=True))) == "type"
     assert reason_of(Kind.TRACKER_HAND, pack(raw(Kind.TRACKER_HAND, p=[True, 0.0, 0.0]))) == "type"
@@ -132,9 +153,9 @@ def test_int_accepted_as_float_but_bool_is_not_a_number():
 
 def test_unknown_fields_ignored_on_decode_refused_on_encode():
     out = decode("tracker_hand", pack(raw(Kind.TRACKER_HAND, future_field=[1, 2], **{"3": 4})))
-    assert "future_field" not in out
-    # Non-string top-level keys are unknown fields too.
-    assert decode("tracker_hand", pack({**raw(Kind.TRACKER_HAND), 5: "x"}))["seq"] == 7
+    assert not hasattr(out, "future_field") and out.seq == 7
+    # A map key that is not a string is no field name a sender could add: a type error.
+    assert reason_of(Kind.TRACKER_HAND, pack({**raw(Kind.TRACKER_HAND), 5: "x"})) == "type"
     with pytest.raises(WireError) as ei:
         encode("tracker_hand", seq=0, p=[0, 0, 0], velocity=[0, 0, 0])
     assert ei.value.reason == "unknown_field" and "velocity" in str(ei.value)
@@ -142,11 +163,12 @@ def test_unknown_fields_ignored_on_decode_refused_on_encode():
 
 def test_layout_is_open_ended_but_validated():
     out = decode("task_layout", pack(raw(Kind.TASK_LAYOUT, extra={"deep": [1, {"x": 2.5}]})))
-    assert out["extra"] == {"deep": [1, {"x": 2.5}]} and out["targets"][1] == [0.6, 0.2508]
+    assert out.content["extra"] == {"deep": [1, {"x": 2.5}]} and out.content["targets"][1] == [0.6, 0.2508]
+    assert "v" not in out.content and "seq" not in out.content
     assert reason_of(Kind.TASK_LAYOUT, pack(raw(Kind.TASK_LAYOUT, bad={"x": math.nan}))) == "non_finite"
     assert reason_of(Kind.TASK_LAYOUT, pack(raw(Kind.TASK_LAYOUT, bad=b"bytes"))) == "type"
     assert reason_of(Kind.TASK_LAYOUT, pack({**raw(Kind.TASK_LAYOUT), 1: 2})) == "type"
-    assert decode("task_layout", encode("task_layout", seq=0, rest=np.array([[0.3, 0.15]])))["rest"] == [[0.3, 0.15]]
+    assert decode("task_layout", encode("task_layout", seq=0, rest=np.array([[0.3, 0.15]]))).content["rest"] == [[0.3, 0.15]]
 
 
 # ---------------------------------------------------------------------------
@@ -242,7 +264,7 @@ def _field_cases(kind: Kind):
     def walk(fields, get_parent, label):
         for f in fields:
             for bad, reason in _bad_values(f.type):
-                if bad is None and (f.nullable or not f.required):
+                if bad is None and f.nullable:
                     continue
                 d = raw(kind)
                 get_parent(d)[f.name] = bad
@@ -334,7 +356,7 @@ def test_fuzz_mutated_valid_payloads(kind, data):
     except WireError as e:
         assert e.reason in REASONS
     else:
-        assert out["v"] == 1
+        assert out.v == 1
 
 
 @settings(max_examples=200, deadline=None)
@@ -364,7 +386,7 @@ def test_inbox_counts_per_key_and_reason_and_never_raises():
     clock = FakeClock()
     inbox = Inbox(clock=clock)
     good = encode("tracker_hand", seq=0, p=[0, 0, 0])
-    assert inbox.decode("tracker_hand", "k1", good)["seq"] == 0
+    assert inbox.decode("tracker_hand", "k1", good).seq == 0
     assert inbox.decode("tracker_hand", "k1", b"\xc1") is None
     assert inbox.decode("tracker_hand", "k1", pack(raw(Kind.TRACKER_HAND, v=9))) is None
     assert inbox.decode("tracker_hand", "k2", b"") is None
@@ -415,16 +437,41 @@ def test_inbox_bounds_the_number_of_keys():
     assert len(counts) == 4 and counts[Inbox.OTHER_KEYS] == 7
 
 
+class FakeSample:
+    def __init__(self, kind, payload, key="papac/t/tracker/A/hand"):
+        self.kind, self.key_expr, self.payload = kind, key, payload
+
+
 def test_inbox_callback_skips_delete_and_rejects():
-    class S:
-        def __init__(self, kind, payload):
-            self.kind, self.key_expr, self.payload = kind, "papac/t/tracker/A/hand", payload
+    from zenoh import SampleKind
     got = []
-    cb = Inbox().callback("tracker_hand", lambda key, msg: got.append((key, msg["seq"])))
-    cb(S("SampleKind.PUT", encode("tracker_hand", seq=4, p=[0, 0, 0])))
-    cb(S("SampleKind.PUT", b"junk"))
-    cb(S("SampleKind.DELETE", b""))
+    cb = Inbox().callback("tracker_hand", lambda key, msg: got.append((key, msg.seq)))
+    cb(FakeSample(SampleKind.PUT, encode("tracker_hand", seq=4, p=[0, 0, 0])))
+    cb(FakeSample(SampleKind.PUT, b"junk"))
+    cb(FakeSample(SampleKind.DELETE, b""))
     assert got == [("papac/t/tracker/A/hand", 4)]
+
+
+def test_inbox_callback_counts_a_raising_receiver_as_an_error_not_a_rejection(caplog):
+    """A handler that raises on accepted input is a bug: counted per key in ``errors``,
+    logged with its traceback at most once a second, never raised into Zenoh's thread."""
+    from zenoh import SampleKind
+    clock = FakeClock()
+    inbox = Inbox(clock=clock)
+    caplog.set_level(logging.WARNING, logger="papac_net.wire")
+
+    def broken(key, msg):
+        raise TypeError("'UnsetType' object is not subscriptable")
+    cb = inbox.callback("tracker_hand", broken)
+    good = encode("tracker_hand", seq=0, p=[0, 0, 0])
+    for _ in range(50):
+        cb(FakeSample(SampleKind.PUT, good))
+    cb(FakeSample(SampleKind.PUT, b"junk"))
+    assert inbox.error_counts() == {"papac/t/tracker/A/hand": 50}
+    assert inbox.rejected_counts() == {"papac/t/tracker/A/hand": 1}
+    assert inbox.accepted_counts() == {"papac/t/tracker/A/hand": 50}
+    errors = [r for r in caplog.records if "error handling" in r.getMessage()]
+    assert len(errors) == 1 and errors[0].exc_info is not None
 
 
 def test_outbox_owns_seq():
@@ -435,8 +482,8 @@ def test_outbox_owns_seq():
     with pytest.raises(WireError):
         out.send(p=[0, 0, 99])  # refused, and the seq is not spent
     out.send(p=[0, 0, 2])
-    assert [decode("hand_actual", b)["seq"] for b in sent] == [0, 1, 2]
-    assert decode("hand_actual", sent[0])["t"] == 123.0 and out.next_seq == 3
+    assert [decode("hand_actual", b).seq for b in sent] == [0, 1, 2]
+    assert decode("hand_actual", sent[0]).t == 123.0 and out.next_seq == 3
 
 
 # ---------------------------------------------------------------------------

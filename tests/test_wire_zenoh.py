@@ -284,10 +284,10 @@ def test_pubsub_of_a_tracker_sample(sessions):
     out = Outbox("tracker_hand", pub.put)
     assert _publish_until(lambda: out.send(p=[0.1, 0.2, 0.3], vel=[0, 0, 0]), lambda: got)
     key_got, msg = got[0]
-    assert key_got == key and msg["p"] == [0.1, 0.2, 0.3] and msg["v"] == 1
+    assert key_got == key and msg.p == (0.1, 0.2, 0.3) and msg.v == 1
     pub.put(b"garbage")  # a bad payload is counted, not delivered
     assert wait_until(lambda: inbox.rejected_counts().get(key) == 1, 2)
-    assert all(m["p"] == [0.1, 0.2, 0.3] for _, m in got)
+    assert all(m.p == (0.1, 0.2, 0.3) for _, m in got)
     sub.undeclare()
 
 
@@ -307,7 +307,7 @@ def test_queryable_round_trip_of_the_layout(sessions):
                 return decode("task_layout", r.ok.payload)
         return None
     msg = wait_until(ask, 5, 0.1)
-    assert msg is not None and msg["table"] == layout["table"] and msg["targets"] == layout["targets"]
+    assert msg is not None and msg.content["table"] == layout["table"] and msg.content["targets"] == layout["targets"]
     q.undeclare()
 
 
@@ -416,7 +416,7 @@ def test_subprocess_publisher(sessions, children):
     """)
     ch.expect("ready", 10)
     assert wait_until(lambda: len(got) >= 50, 5), f"only {len(got)} samples"
-    seqs = [m["seq"] for m in got]
+    seqs = [m.seq for m in got]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)  # in order, no duplicates
     assert inbox.rejected_counts() == {}
     sub.undeclare()
@@ -492,7 +492,7 @@ def test_agent_sigkilled_and_restarted_is_seen_again(sessions, children):
         ch.kill(signal.SIGKILL)
         assert wait_until(lambda: (_last(events, "SampleKind.DELETE", alive) or 0) > killed_at, 3)
         ch.close()
-    assert got[-1]["seq"] < got[0]["seq"] + 10_000  # each life starts its seq again; receivers accept that
+    assert got[-1].seq < got[0].seq + 10_000  # each life starts its seq again; receivers accept that
     sub.undeclare()
     sub_l.undeclare()
 
@@ -504,7 +504,7 @@ def test_listener_sigkilled_and_restarted(sessions, children):
     s = open_session(listen=[{endpoint(port)!r}], connect=[])
     inbox = Inbox()
     sub = s.declare_subscriber({c.tracker_hand_key(TABLE, "human")!r},
-                               inbox.callback('tracker_hand', lambda k, m: print('got', m['seq'], flush=True)))
+                               inbox.callback('tracker_hand', lambda k, m: print('got', m.seq, flush=True)))
     print('ready', flush=True)
     sys.stdin.readline()
     """

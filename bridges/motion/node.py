@@ -102,19 +102,19 @@ def run(args: argparse.Namespace) -> int:
 
     arrival = {"new": None}  # arrival time of an accepted setpoint no command has used yet
 
-    def on_setpoint(key: str, msg: dict[str, Any]) -> None:
+    def on_setpoint(key: str, msg: Any) -> None:
         now = time.monotonic()
         with lock:
             if relocate_to is not None:
                 return  # braking to rest before the robot changes sides: no new targets
-            if core.offer_setpoint(now, msg["p"], msg["vel"]) and arrival["new"] is None:
+            if core.offer_setpoint(now, msg.p, msg.vel) and arrival["new"] is None:
                 arrival["new"] = now
 
-    def on_human(key: str, msg: dict[str, Any]) -> None:
+    def on_human(key: str, msg: Any) -> None:
         with lock:
-            core.offer_human(time.monotonic(), msg["p"], msg.get("vel"))
+            core.offer_human(time.monotonic(), msg.p, msg.vel or None)
 
-    def on_state(key: str, msg: dict[str, Any]) -> None:
+    def on_state(key: str, msg: Any) -> None:
         with lock:
             view.apply(msg)
 

@@ -68,12 +68,12 @@ def run(args: argparse.Namespace) -> int:
     world = World()
     agent_seen = -1e9
 
-    def on_state(key: str, msg: dict[str, Any]) -> None:
+    def on_state(key: str, msg: Any) -> None:
         world.apply(msg)
 
-    def on_agent_hand(key: str, msg: dict[str, Any]) -> None:
+    def on_agent_hand(key: str, msg: Any) -> None:
         nonlocal agent_seen
-        p, vel = msg["p"], msg.get("vel", [0.0, 0.0, 0.0])
+        p, vel = msg.p, msg.vel or (0.0, 0.0, 0.0)
         world.agent_hand = (p[0], p[1], vel[0], vel[1])
         agent_seen = time.monotonic()
 

@@ -105,16 +105,17 @@ class Inputs:
 
 
 
-def keep_out_from_wire(ko: dict[str, Any] | None) -> KeepOut | None:
-    """The zone in a decoded ``bridge/<id>/state`` ``keep_out`` field (None: no zone).
+def keep_out_from_wire(ko: Any) -> KeepOut | None:
+    """The zone in a decoded ``bridge/<id>/state`` ``keep_out`` field (None: no zone,
+    the field absent).
 
     ValueError for one the contract lets through but that is no zone (a tail that is not
     a unit vector): the caller rejects the payload.
     """
-    if ko is None:
+    if not ko:  # UNSET: a driver with no body
         return None
-    (cx, cy), (ux, uy) = ko["centre"], ko["tail"]
-    return KeepOut(cx, cy, ko["radius"], ux, uy)
+    (cx, cy), (ux, uy) = ko.centre, ko.tail
+    return KeepOut(cx, cy, ko.radius, ux, uy)
 
 
 class AgentLoop:
@@ -208,15 +209,15 @@ def run(args: argparse.Namespace) -> int:
     inp = Inputs()
     trigger_on_sample = args.trigger == "sample"
 
-    def on_state(key: str, msg: dict[str, Any]) -> None:
+    def on_state(key: str, msg: Any) -> None:
         with inp.lock:
             inp.view.apply(msg)
 
-    def on_hand(key: str, msg: dict[str, Any]) -> None:
-        p, t = msg["p"], msg["t"]
+    def on_hand(key: str, msg: Any) -> None:
+        p, t, vel = msg.p, msg.t, msg.vel
         with inp.lock:
-            if "vel" in msg:
-                vx, vy = msg["vel"][0], msg["vel"][1]
+            if vel:
+                vx, vy = vel[0], vel[1]
             elif inp.co_prev is not None and t > inp.co_prev[0]:
                 dt = t - inp.co_prev[0]
                 vx, vy = (p[0] - inp.co_prev[1]) / dt, (p[1] - inp.co_prev[2]) / dt
@@ -225,7 +226,7 @@ def run(args: argparse.Namespace) -> int:
             inp.co_prev = (t, p[0], p[1])
             inp.co = (p[0], p[1], vx, vy)
             inp.co_arrival = time.monotonic()
-            inp.co_seq = msg["seq"]
+            inp.co_seq = msg.seq
         if inp.on_sample is not None:
             inp.on_sample()
 
@@ -238,21 +239,22 @@ def run(args: argparse.Namespace) -> int:
     node.subscribe(c.Kind.TRACKER_HAND, c.tracker_hand_key(table, co_id), on_hand)
     node.watch_liveliness(c.alive_key(table, "tracker", co_id), on_alive)
     if args.bridged:
-        def on_actual(key: str, msg: dict[str, Any]) -> None:
-            p, vel = msg["p"], msg.get("vel", [0.0, 0.0, 0.0])
+        def on_actual(key: str, msg: Any) -> None:
+            p, vel = msg.p, msg.vel
+            speed = (vel[0] ** 2 + vel[1] ** 2) ** 0.5 if vel else 0.0
             with inp.lock:
-                inp.actual = (p[0], p[1], p[2], (vel[0] ** 2 + vel[1] ** 2) ** 0.5)
+                inp.actual = (p[0], p[1], p[2], speed)
                 inp.actual_arrival = time.monotonic()
 
-        def on_bridge(key: str, msg: dict[str, Any]) -> None:
+        def on_bridge(key: str, msg: Any) -> None:
             try:
-                keep_out = keep_out_from_wire(msg.get("keep_out"))
+                keep_out = keep_out_from_wire(msg.keep_out)
             except ValueError as e:  # well-formed on the wire but not a zone (e.g. a zero tail)
                 node.inbox.reject(c.Kind.BRIDGE_STATE, key, str(e))
                 return
             with inp.lock:
-                inp.bridge_mode = msg["mode"]
-                inp.bridge_held = bool(msg.get("held", False))
+                inp.bridge_mode = msg.mode
+                inp.bridge_held = msg.held is True
                 inp.keep_out = keep_out
         node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me), on_actual)
         node.subscribe(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me), on_bridge)

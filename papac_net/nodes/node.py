@@ -10,6 +10,8 @@ import threading
 import time
 from typing import Any, Callable
 
+import zenoh
+
 from papac_net.wire import contract as c
 from papac_net.wire.codec import Inbox, Outbox
 from papac_net.wire.session import session_from_args
@@ -49,14 +51,16 @@ class Node:
         self._subs.append(pub)
         return Outbox(kind, pub.put)
 
-    def subscribe(self, kind: c.Kind, key_expr: str, on_message: Callable[[str, dict[str, Any]], None]) -> None:
-        """Strictly decoded subscription: rejects are counted per key, never delivered."""
+    def subscribe(self, kind: c.Kind, key_expr: str, on_message: Callable[[str, Any], None]) -> None:
+        """Strictly decoded subscription: ``on_message(key, msg)`` gets the kind's typed
+        message; rejects are counted per key, never delivered; a raising ``on_message``
+        is counted in ``errors`` and logged, never fatal."""
         self._subs.append(self.session.declare_subscriber(key_expr, self.inbox.callback(kind, on_message)))
 
     def watch_liveliness(self, key_expr: str, on_change: Callable[[str, bool], None]) -> None:
         """Call ``on_change(key, alive)`` as tokens matching ``key_expr`` come and go."""
         def cb(sample: Any) -> None:
-            on_change(str(sample.key_expr), not str(sample.kind).endswith("DELETE"))
+            on_change(str(sample.key_expr), sample.kind != zenoh.SampleKind.DELETE)
         self._subs.append(self.session.liveliness().declare_subscriber(key_expr, cb, history=True))
 
     def publish_status(self, now: float) -> None:
@@ -65,7 +69,7 @@ class Node:
             return
         self._next_status = now + 1.0
         self._status.send(accepted=self.inbox.accepted_counts(), rejected=self.inbox.rejected_counts(),
-                          uptime_s=now - self.started)
+                          errors=self.inbox.error_counts(), uptime_s=now - self.started)
 
     def sleep_until(self, t: float) -> None:
         """Sleep until monotonic time ``t`` (or until asked to stop)."""

@@ -65,8 +65,8 @@ def run(args: argparse.Namespace) -> int:
     seen_at: dict[str, float] = {}
 
     def on_hand(actor: str):
-        def cb(key: str, msg: dict[str, Any]) -> None:
-            p = msg["p"]
+        def cb(key: str, msg: Any) -> None:
+            p = msg.p
             hands[actor] = (p[0], p[1], p[2])
             seen_at[actor] = time.monotonic()
         return cb

@@ -30,23 +30,23 @@ class TaskView:
     trials_total: int = 0
     seq: int = -1
 
-    def apply(self, msg: dict[str, Any]) -> None:
-        """Take a decoded ``task/state`` message (already validated by the codec)."""
-        self.phase, self.trial, self.block = msg["phase"], msg["trial"], msg["block"]
-        disc = msg["disc"]
+    def apply(self, msg: Any) -> None:
+        """Take a decoded ``task/state`` message (a ``TaskState``, validated by the codec)."""
+        self.phase, self.trial, self.block = msg.phase, msg.trial, msg.block
+        disc = msg.disc
         if disc is not None:
-            self.disc_x, self.disc_y = disc["p"][0], disc["p"][1]
-            self.holder, self.passed_by = disc["holder"], disc["passed_by"]
+            self.disc_x, self.disc_y = disc.p[0], disc.p[1]
+            self.holder, self.passed_by = disc.holder, disc.passed_by
         else:
             self.holder = self.passed_by = None
-        target = msg["target"]
+        target = msg.target
         if target is not None:
-            self.target_x, self.target_y = target["p"][0], target["p"][1]
-        self.received = bool(msg.get("received", False))
-        self.sides = dict(msg["sides"])
-        self.hands = {k: tuple(v) for k, v in msg.get("hands", {}).items()}  # type: ignore[misc]
-        self.trials_completed, self.trials_total = msg["trials_completed"], msg["trials_total"]
-        self.seq = msg["seq"]
+            self.target_x, self.target_y = target.p[0], target.p[1]
+        self.received = msg.received is True  # absent (UNSET): not received
+        self.sides = dict(msg.sides)
+        self.hands = dict(msg.hands) if msg.hands else {}
+        self.trials_completed, self.trials_total = msg.trials_completed, msg.trials_total
+        self.seq = msg.seq
 
 
 def state_fields(task: Any, hands: dict[str, tuple[float, float, float]]) -> dict[str, Any]:

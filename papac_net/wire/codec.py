@@ -1,34 +1,41 @@
 """Encode and strictly decode the payloads of :mod:`papac_net.wire.contract`.
 
+- :func:`decode` returns one typed, immutable message per kind (:data:`MESSAGE_TYPES`,
+  msgspec Structs generated from the contract): attribute access (``msg.p``), vectors as
+  tuples of floats, an optional field that was absent is :data:`UNSET` (the explicit
+  "absent"; it is falsy), a nullable field that was nil is None.  nil is refused
+  wherever the contract does not say nullable.  Unknown fields are dropped: within one
+  schema version a newer sender may add optional fields, and older receivers must keep
+  working (see docs/keys.md, "Versioning").  Every failure is a :class:`WireError` with
+  a ``reason`` code; nothing else escapes.
 - :func:`encode` builds a msgpack payload, filling ``v`` (and ``t`` if omitted), and
-  validates it with the same rules the receiver applies, so nothing we send is
+  validates it by decoding it with the receiver's own decoder, so nothing we send is
   something we would reject.  It is lenient about *Python* types (tuples, numpy arrays
   and scalars are converted) but strict about *names*: an unknown field is an error,
   because at the sender it is a typo.
-- :func:`decode` is strict about everything except unknown fields, which it drops:
-  within one schema version a newer sender may add optional fields, and older
-  receivers must keep working (see docs/keys.md, "Versioning").  Every failure is a
-  :class:`WireError` with a ``reason`` code; nothing else escapes.
 - :class:`Inbox` wraps decode for nodes: it never raises, counts rejections per key and
-  reason, logs at most once per second per key and remembers arrival times (the
+  reason, counts callbacks that raise on accepted input (``errors``: a bug, never
+  expected), logs each at most once per second per key and remembers arrival times (the
   staleness clock).
 - :class:`Outbox` owns a publisher's ``seq`` counter.
 
-Decoding runs at up to 1 kHz per key in Python, so the validators are closures
-compiled once per kind from the contract, with a fast path for the common case.
+Decoding runs at up to 1 kHz per key in Python, so parsing and validation are msgspec's
+(compiled code, one decoder per kind).  Only a rejected payload pays for a second look,
+which turns msgspec's message into a :data:`REASONS` code.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import re
 import threading
 import time
-from collections.abc import Mapping
-from numbers import Integral, Real
-from typing import Any, Callable
+from typing import Annotated, Any, Callable, Literal
 
 import msgpack
+import msgspec
+from msgspec import UNSET, UnsetType
 
 from papac_net.wire.contract import (
     HEADER,
@@ -57,6 +64,9 @@ log = logging.getLogger("papac_net.wire")
 REASONS = ("oversize", "not_msgpack", "not_map", "version", "missing", "type", "shape",
            "non_finite", "magnitude", "value", "unknown_field", "internal")
 
+__all__ = ["MESSAGE_TYPES", "REASONS", "UNSET", "Guard", "Inbox", "Message", "Outbox", "UnsetType", "WireError",
+           "decode", "encode", "message_type"]
+
 
 class WireError(ValueError):
     """A payload that breaks the contract.  ``reason`` is one of :data:`REASONS`."""
@@ -70,150 +80,169 @@ class WireError(ValueError):
         return f"{head}: {self.detail}" if self.detail else head
 
 
-_MISSING = object()
+# ---------------------------------------------------------------------------
+# Message types, generated from the contract.
+
+#: msgspec's ``le`` must fit an int64; a msgpack int never exceeds uint64, so a bound at
+#: or above 2^63 is left to the format itself.
+_INT64_MAX = 2**63 - 1
+
+Message = msgspec.Struct
+"""The base of every decoded message (a frozen msgspec Struct)."""
 
 
-def _num_error(x: Any, lo: float, hi: float, path: str) -> WireError:
-    if isinstance(x, float) and not math.isfinite(x):
-        return WireError("non_finite", f"{path} = {x!r}")
-    return WireError("magnitude", f"{path} = {x!r} outside [{lo:g}, {hi:g}]")
+def _camel(*parts: str) -> str:
+    return "".join(w.capitalize() for p in parts for w in p.split("_"))
 
 
-def _type_error(path: str, want: str, x: Any) -> WireError:
-    return WireError("type", f"{path}: expected {want}, got {type(x).__name__}")
+def _annotation(ft: FieldType, name: str) -> Any:
+    if isinstance(ft, Float):
+        return Annotated[float, msgspec.Meta(ge=ft.lo, le=ft.hi)]
+    if isinstance(ft, Int):
+        if ft.hi > _INT64_MAX:
+            return Annotated[int, msgspec.Meta(ge=ft.lo)]
+        return Annotated[int, msgspec.Meta(ge=ft.lo, le=ft.hi)]
+    if isinstance(ft, Bool):
+        return bool
+    if isinstance(ft, Choice):
+        return Literal[ft.options]  # type: ignore[valid-type]
+    if isinstance(ft, Ident):
+        return Annotated[str, msgspec.Meta(pattern="^" + ID_RE.pattern)]  # msgspec searches
+    if isinstance(ft, Text):
+        return Annotated[str, msgspec.Meta(max_length=ft.max_len)]
+    if isinstance(ft, Vec):
+        elem = Annotated[float, msgspec.Meta(ge=-ft.limit, le=ft.limit)]
+        return tuple[(elem,) * ft.n]  # type: ignore[misc]
+    if isinstance(ft, Struct):
+        return _struct_type(name, ft.fields)
+    if isinstance(ft, MapOf):
+        return Annotated[dict[_annotation(ft.key, name), _annotation(ft.value, name)],  # type: ignore[misc]
+                         msgspec.Meta(max_length=ft.max_items)]
+    if isinstance(ft, Open):
+        return Any
+    raise TypeError(f"no wire type for {ft!r}")
 
 
-def _is_boolish(x: Any) -> bool:
-    # numpy's bool is neither a bool nor an Integral subclass, but is a bool all the same.
-    return type(x).__name__ in ("bool", "bool_")
+def _struct_type(name: str, fields: tuple[Field, ...]) -> type[msgspec.Struct]:
+    spec: list[tuple[Any, ...]] = []
+    for f in fields:
+        if f.nullable and not f.required:
+            raise TypeError(f"{name}.{f.name}: a field is optional or nullable, never both")
+        ann = _annotation(f.type, _camel(name, f.name))
+        if f.nullable:
+            spec.append((f.name, ann | None))  # must be present; nil allowed
+        elif f.required:
+            spec.append((f.name, ann))
+        else:
+            spec.append((f.name, ann | UnsetType, UNSET))  # may be absent; nil refused
+    return msgspec.defstruct(name, spec, kw_only=True, frozen=True, gc=False, module=__name__)
+
+
+class TaskLayout(msgspec.Struct, kw_only=True, frozen=True, gc=False):
+    """A decoded ``task/layout`` reply: the header and the open-ended ``content``."""
+
+    v: int
+    t: float
+    seq: int
+    content: dict[str, Any]
+
+
+def _message_type(kind: Kind) -> type[msgspec.Struct]:
+    spec = REGISTRY[kind]
+    if spec.open_fields:
+        return TaskLayout
+    return _struct_type(_camel(kind), HEADER + spec.fields)
+
+
+#: The decoded type of every payload kind (``MESSAGE_TYPES[Kind.TRACKER_HAND]`` is
+#: ``TrackerHand``, with fields v, t, seq, p, vel).
+MESSAGE_TYPES: dict[Kind, type[msgspec.Struct]] = {k: _message_type(k) for k, s in REGISTRY.items() if s.has_payload}
+
+
+def message_type(kind: Kind | str) -> type[msgspec.Struct]:
+    """The typed message class :func:`decode` returns for ``kind``."""
+    try:
+        return MESSAGE_TYPES[Kind(kind)]
+    except (KeyError, ValueError):
+        raise ValueError(f"no payload kind {kind!r}; kinds: {', '.join(MESSAGE_TYPES)}") from None
 
 
 # ---------------------------------------------------------------------------
-# Decode-side checkers: accept exactly the msgpack-native types, return normalised values.
+# Decode.
+
+_Header = _struct_type("Header", HEADER)
 
 
-def _checker(ft: FieldType, path: str) -> Callable[[Any], Any]:
-    if isinstance(ft, Float):
-        lo, hi = ft.lo, ft.hi
+class _KindCodec:
+    __slots__ = ("kind", "max_bytes", "decoder", "names", "nullable", "open")
 
-        def check_float(x: Any) -> float:
-            tx = type(x)
-            if tx is float:
-                if lo <= x <= hi:  # False for NaN too, sorted out in _num_error
-                    return x
-            elif tx is int:
-                if lo <= x <= hi:
-                    return float(x)
-            else:
-                raise _type_error(path, "a number", x)
-            raise _num_error(x, lo, hi, path)
-        return check_float
-
-    if isinstance(ft, Int):
-        ilo, ihi = ft.lo, ft.hi
-
-        def check_int(x: Any) -> int:
-            if type(x) is not int:  # excludes bool
-                raise _type_error(path, "an int", x)
-            if ilo <= x <= ihi:
-                return x
-            raise WireError("magnitude", f"{path} = {x} outside [{ilo}, {ihi}]")
-        return check_int
-
-    if isinstance(ft, Bool):
-        def check_bool(x: Any) -> bool:
-            if type(x) is not bool:
-                raise _type_error(path, "a bool", x)
-            return x
-        return check_bool
-
-    if isinstance(ft, Choice):
-        options = frozenset(ft.options)
-
-        def check_choice(x: Any) -> str:
-            if type(x) is not str:
-                raise _type_error(path, "a str", x)
-            if x not in options:
-                raise WireError("value", f"{path} = {x[:64]!r} not one of {sorted(options)}")
-            return x
-        return check_choice
-
-    if isinstance(ft, Ident):
-        match = ID_RE.match
-
-        def check_ident(x: Any) -> str:
-            if type(x) is not str:
-                raise _type_error(path, "an identifier str", x)
-            if match(x) is None:
-                raise WireError("value", f"{path} = {x[:80]!r} is not an identifier")
-            return x
-        return check_ident
-
-    if isinstance(ft, Text):
-        max_len = ft.max_len
-
-        def check_text(x: Any) -> str:
-            if type(x) is not str:
-                raise _type_error(path, "a str", x)
-            if len(x) > max_len:
-                raise WireError("shape", f"{path}: {len(x)} chars > {max_len}")
-            return x
-        return check_text
-
-    if isinstance(ft, Vec):
-        n, lim = ft.n, ft.limit
-        nlim = -lim
-
-        def check_vec(x: Any) -> list[float]:
-            if type(x) is not list:
-                raise _type_error(path, f"a list of {n} numbers", x)
-            if len(x) != n:
-                raise WireError("shape", f"{path}: {len(x)} elements, expected {n}")
-            convert = False
-            for e in x:
-                te = type(e)
-                if te is float:
-                    if nlim <= e <= lim:
-                        continue
-                elif te is int:
-                    convert = True
-                    if nlim <= e <= lim:
-                        continue
-                raise _vec_error(x, lim, path)
-            return [float(e) for e in x] if convert else x
-        return check_vec
-
-    if isinstance(ft, Struct):
-        return _struct_checker(ft.fields, path + ".")
-
-    if isinstance(ft, MapOf):
-        key_check = _checker(ft.key, f"{path} key")
-        val_check = _checker(ft.value, f"{path} value")
-        max_items = ft.max_items
-
-        def check_map(x: Any) -> dict[str, Any]:
-            if type(x) is not dict:
-                raise _type_error(path, "a map", x)
-            if len(x) > max_items:
-                raise WireError("shape", f"{path}: {len(x)} entries > {max_items}")
-            return {key_check(k): val_check(v) for k, v in x.items()}
-        return check_map
-
-    if isinstance(ft, Open):
-        depth = ft.max_depth
-        return lambda x: _check_open(x, depth, path)
-
-    raise TypeError(f"no checker for {ft!r}")
+    def __init__(self, kind: Kind) -> None:
+        spec = REGISTRY[kind]
+        self.kind, self.max_bytes, self.open = kind, spec.max_bytes, spec.open_fields
+        self.decoder = msgspec.msgpack.Decoder(MESSAGE_TYPES[kind])
+        fields = HEADER + spec.fields
+        self.names = frozenset(f.name for f in fields)
+        self.nullable = frozenset(f.name for f in fields if f.nullable)
 
 
-def _vec_error(x: list[Any], lim: float, path: str) -> WireError:
-    # Slow path, only on failure: find the first bad element and say why.
-    for i, e in enumerate(x):
-        if type(e) is not float and type(e) is not int:
-            return _type_error(f"{path}[{i}]", "a number", e)
-        if not -lim <= e <= lim:
-            return _num_error(e, -lim, lim, f"{path}[{i}]")
-    return WireError("internal", path)
+_CODECS: dict[str, _KindCodec] = {k: _KindCodec(k) for k in MESSAGE_TYPES}
+_unpackb = msgpack.unpackb
+_DecodeError, _ValidationError = msgspec.DecodeError, msgspec.ValidationError
+
+
+def _codec(kind: str) -> _KindCodec:
+    try:
+        return _CODECS[kind]
+    except KeyError:
+        raise ValueError(f"no payload kind {kind!r}; kinds: {', '.join(_CODECS)}") from None
+
+
+def _as_bytes(payload: Any) -> bytes:
+    if isinstance(payload, (bytes, bytearray, memoryview)):
+        return payload  # type: ignore[return-value]
+    to_bytes = getattr(payload, "to_bytes", None)  # zenoh.ZBytes
+    if to_bytes is not None:
+        return to_bytes()
+    raise WireError("not_msgpack", f"payload is a {type(payload).__name__}, not bytes")
+
+
+def decode(kind: Kind | str, payload: Any) -> Any:
+    """Strictly decode one ``kind`` payload (bytes, or a zenoh ZBytes).
+
+    Returns the kind's typed message (:func:`message_type`): every field of the kind as
+    an attribute, absent optional fields :data:`UNSET`, vectors tuples of floats,
+    unknown fields dropped.  Raises :class:`WireError` and nothing else.
+    """
+    codec = _codec(kind)
+    if type(payload) is not bytes:
+        payload = _as_bytes(payload)
+    if len(payload) > codec.max_bytes:
+        raise WireError("oversize", f"{len(payload)} bytes > {codec.max_bytes}", codec.kind)
+    if codec.open:
+        return _decode_open(codec, payload)
+    try:
+        return codec.decoder.decode(payload)
+    except (_DecodeError, _ValidationError) as e:
+        raise _diagnose(codec.kind, payload, e) from None
+
+
+def _decode_open(codec: _KindCodec, payload: bytes) -> TaskLayout:
+    obj = _unpack_checked(codec.kind, payload)
+    try:
+        head = msgspec.convert({k: obj[k] for k in ("v", "t", "seq") if k in obj}, _Header)
+    except _ValidationError as e:
+        raise _diagnose(codec.kind, payload, e) from None
+    content = {}
+    for k, val in obj.items():
+        if type(k) is not str:
+            raise WireError("type", f"payload key: expected a str, got {type(k).__name__}", codec.kind)
+        if k not in codec.names:
+            try:
+                content[k] = _check_open(val, Open().max_depth, k)
+            except WireError as e:
+                e.kind = codec.kind
+                raise
+    return TaskLayout(v=head.v, t=head.t, seq=head.seq, content=content)
 
 
 def _check_open(x: Any, depth: int, path: str) -> Any:
@@ -232,245 +261,167 @@ def _check_open(x: Any, depth: int, path: str) -> Any:
         out = {}
         for k, v in x.items():
             if type(k) is not str:
-                raise _type_error(f"{path} key", "a str", k)
+                raise WireError("type", f"{path} key: expected a str, got {type(k).__name__}")
             out[k] = _check_open(v, depth - 1, f"{path}.{k}" if path else k)
         return out
-    raise _type_error(path, "nil/bool/int/float/str/list/map", x)
+    raise WireError("type", f"{path}: expected nil/bool/int/float/str/list/map, got {tx.__name__}")
 
 
-def _struct_checker(fields: tuple[Field, ...], prefix: str) -> Callable[[Any], dict[str, Any]]:
-    specs = [(f.name, _checker(f.type, prefix + f.name), f.required and not f.nullable, f.nullable)
-             for f in fields]
-    where = prefix.rstrip(".") or "payload"
-
-    def check_struct(d: Any) -> dict[str, Any]:
-        if type(d) is not dict:
-            raise _type_error(where, "a map", d)
-        out = {}
-        get = d.get
-        for name, check, must_have_value, nullable in specs:
-            val = get(name, _MISSING)
-            if val is None:
-                if must_have_value:
-                    raise WireError("type", f"{prefix}{name}: nil not allowed")
-                out[name] = None
-            elif val is _MISSING:
-                if must_have_value or nullable:
-                    raise WireError("missing", f"{prefix}{name}")
-                out[name] = None
-            else:
-                out[name] = check(val)
-        return out
-    return check_struct
-
-
-# ---------------------------------------------------------------------------
-# Encode-side coercers: turn Python/numpy values into msgpack-native ones, then check.
-
-
-def _coercer(ft: FieldType, path: str) -> Callable[[Any], Any]:
-    check = _checker(ft, path)
-    if isinstance(ft, Float):
-        def coerce_float(x: Any) -> float:
-            if _is_boolish(x) or not isinstance(x, Real):
-                raise _type_error(path, "a number", x)
-            try:
-                return check(float(x))
-            except OverflowError:
-                raise WireError("magnitude", f"{path} = {x!r}") from None
-        return coerce_float
-    if isinstance(ft, Int):
-        def coerce_int(x: Any) -> int:
-            if _is_boolish(x) or not isinstance(x, Integral):
-                raise _type_error(path, "an int", x)
-            return check(int(x))
-        return coerce_int
-    if isinstance(ft, Bool):
-        def coerce_bool(x: Any) -> bool:
-            if not _is_boolish(x):
-                raise _type_error(path, "a bool", x)
-            return check(bool(x))
-        return coerce_bool
-    if isinstance(ft, (Choice, Ident, Text)):
-        def coerce_str(x: Any) -> str:
-            if not isinstance(x, str):
-                raise _type_error(path, "a str", x)
-            return check(str(x))  # str() turns a StrEnum member into a plain str
-        return coerce_str
-    if isinstance(ft, Vec):
-        elem = _coercer(Float(-ft.limit, ft.limit), path)
-
-        def coerce_vec(x: Any) -> list[float]:
-            if hasattr(x, "tolist"):
-                x = x.tolist()
-            if not isinstance(x, (list, tuple)):
-                raise _type_error(path, f"a sequence of {ft.n} numbers", x)
-            if len(x) != ft.n:
-                raise WireError("shape", f"{path}: {len(x)} elements, expected {ft.n}")
-            return [elem(e) for e in x]
-        return coerce_vec
-    if isinstance(ft, Struct):
-        return _struct_coercer(ft.fields, path + ".", open_rest=False)
-    if isinstance(ft, MapOf):
-        kc, vc = _coercer(ft.key, f"{path} key"), _coercer(ft.value, f"{path} value")
-
-        def coerce_map(x: Any) -> dict[str, Any]:
-            if not isinstance(x, Mapping):
-                raise _type_error(path, "a mapping", x)
-            if len(x) > ft.max_items:
-                raise WireError("shape", f"{path}: {len(x)} entries > {ft.max_items}")
-            return {kc(k): vc(v) for k, v in x.items()}
-        return coerce_map
-    if isinstance(ft, Open):
-        return lambda x: check(_to_native(x))
-    raise TypeError(f"no coercer for {ft!r}")
-
-
-def _to_native(x: Any) -> Any:
-    if hasattr(x, "tolist"):  # numpy arrays and scalars
-        x = x.tolist()
-    if isinstance(x, Mapping):
-        return {k: _to_native(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_to_native(e) for e in x]
-    return x
-
-
-def _struct_coercer(fields: tuple[Field, ...], prefix: str, open_rest: bool) -> Callable[[Any], dict[str, Any]]:
-    specs = [(f.name, _coercer(f.type, prefix + f.name), f) for f in fields]
-    known = {f.name for f in fields}
-    open_check = _coercer(Open(), prefix.rstrip("."))
-
-    def coerce_struct(d: Any) -> dict[str, Any]:
-        if not isinstance(d, Mapping):
-            raise _type_error(prefix.rstrip(".") or "payload", "a mapping", d)
-        out = {}
-        for name, coerce, f in specs:
-            val = d.get(name)
-            if val is None:
-                if f.nullable:
-                    out[name] = None
-                elif f.required:
-                    raise WireError("missing", f"{prefix}{name}")
-            else:
-                out[name] = coerce(val)
-        extra = [k for k in d if k not in known]
-        if extra:
-            if not open_rest:
-                raise WireError("unknown_field", f"{prefix}{', '.join(map(str, extra))}")
-            out.update(open_check({k: d[k] for k in extra}))
-        return out
-    return coerce_struct
-
-
-# ---------------------------------------------------------------------------
-# Per-kind codecs.
-
-
-class _KindCodec:
-    __slots__ = ("kind", "max_bytes", "check", "coerce")
-
-    def __init__(self, kind: Kind) -> None:
-        spec = REGISTRY[kind]
-        self.kind, self.max_bytes = kind, spec.max_bytes
-        fields = HEADER[1:] + spec.fields  # v is checked on its own, first
-        struct_check = _struct_checker(fields, "")
-        if spec.open_fields:
-            known = {f.name for f in fields}
-
-            def check(d: dict[str, Any]) -> dict[str, Any]:
-                out = struct_check(d)
-                for k, val in d.items():
-                    if k not in known and k != "v":
-                        if type(k) is not str:
-                            raise _type_error("payload key", "a str", k)
-                        out[k] = _check_open(val, Open().max_depth, k)
-                return out
-            self.check = check
-        else:
-            self.check = struct_check
-        self.coerce = _struct_coercer(fields, "", open_rest=spec.open_fields)
-
-
-_CODECS: dict[str, _KindCodec] = {k: _KindCodec(k) for k, s in REGISTRY.items() if s.has_payload}
-_unpackb, _packb = msgpack.unpackb, msgpack.packb
-
-
-def _codec(kind: str) -> _KindCodec:
+def _unpack_checked(kind: str, payload: bytes) -> dict[Any, Any]:
+    """The payload as a map whose ``v`` is ours, or the WireError saying why not."""
     try:
-        return _CODECS[kind]
-    except KeyError:
-        raise ValueError(f"no payload kind {kind!r}; kinds: {', '.join(_CODECS)}") from None
+        obj = _unpackb(payload, raw=False, strict_map_key=False)
+    except RecursionError:
+        raise WireError("shape", "nested too deep", kind) from None
+    except Exception as e:  # msgpack raises a zoo (ValueError, ExtraData, TypeError, ...)
+        raise WireError("not_msgpack", type(e).__name__, kind) from None
+    if type(obj) is not dict:
+        raise WireError("not_map", f"top level is a {type(obj).__name__}", kind)
+    v = obj.get("v")
+    if v != SCHEMA_VERSION or type(v) is not int:
+        raise WireError("version", f"v = {v!r:.40}, this code speaks {SCHEMA_VERSION}", kind)
+    return obj
+
+
+_MSG_AT = re.compile(r"(?P<text>.*?)(?: - at (?P<where>.*))?\Z", re.S)
+_BOUND = re.compile(r"Expected `\w+` (?:>=|<=|>|<) ")
+_STEP = re.compile(r"\.([A-Za-z_]\w*)|\[(\d+)\]")
+
+
+def _value_at(obj: Any, where: str) -> Any:
+    # where is msgspec's "`$.p[2]`"; "`key` in `$.m`" and map values ("[...]") give None.
+    m = re.fullmatch(r"`\$((?:\.[A-Za-z_]\w*|\[\d+\])*)`", where)
+    if m is None:
+        return None
+    for name, index in _STEP.findall(m.group(1)):
+        try:
+            obj = obj[name] if name else obj[int(index)]
+        except (KeyError, IndexError, TypeError):
+            return None
+    return obj
+
+
+def _diagnose(kind: str, payload: bytes, err: Exception) -> WireError:
+    """The :data:`REASONS` code for a payload msgspec refused (failure path only)."""
+    try:
+        obj = _unpack_checked(kind, payload)  # not_msgpack, not_map and version come first
+    except WireError as e:
+        return e
+    m = _MSG_AT.match(str(err))
+    text, where = (m.group("text"), m.group("where") or "") if m else (str(err), "")
+    detail = f"{where.replace('`$.', '`')}: {text}" if where else text
+    if not isinstance(err, _ValidationError):  # (a ValidationError is a DecodeError too)
+        reason = "not_msgpack"
+    elif text.startswith("Object missing required field"):
+        reason = "missing"
+    elif "of length" in text:
+        reason = "shape"
+    elif _BOUND.match(text):
+        x = _value_at(obj, where)
+        reason = "non_finite" if isinstance(x, float) and not math.isfinite(x) else "magnitude"
+        if x is not None:
+            detail += f", got {x!r:.40}"
+    elif text.startswith("Invalid enum value") or "matching regex" in text:
+        reason = "value"
+    elif text.startswith("Expected"):
+        reason = "type"
+    else:
+        reason = "value"
+    return WireError(reason, detail, kind)
+
+
+# ---------------------------------------------------------------------------
+# Encode.
+
+
+def _native(x: Any) -> Any:
+    # msgpack's hook for what it cannot pack: numpy arrays and scalars become Python's.
+    to_list = getattr(x, "tolist", None)
+    if to_list is not None:
+        return to_list()
+    raise TypeError(f"cannot send a {type(x).__name__}")
+
+
+_encode = msgspec.msgpack.Encoder(enc_hook=_native).encode
 
 
 def encode(kind: Kind | str, /, **fields: Any) -> bytes:
     """Encode one ``kind`` payload (msgpack bytes).
 
-    ``seq`` is required; ``t`` defaults to ``time.time()`` (s); ``v`` is filled in.
-    Vectors may be lists, tuples or numpy arrays.  Raises :class:`WireError` (with
-    ``reason``) if the result would be rejected by :func:`decode`, or names an unknown
-    field.
+    ``seq`` is required; ``t`` defaults to ``time.time()`` (s); ``v`` is filled in.  A
+    None leaves an optional field out (and is nil for a nullable one).  Vectors may be
+    lists, tuples or numpy arrays.  Raises :class:`WireError` (with ``reason``) if the
+    result would be rejected by :func:`decode`, or names an unknown field.
     """
     codec = _codec(kind)
     v = fields.pop("v", SCHEMA_VERSION)
-    if v != SCHEMA_VERSION or _is_boolish(v):
-        raise WireError("version", f"v = {v!r}, this code speaks {SCHEMA_VERSION}", kind)
+    if v != SCHEMA_VERSION or type(v) is not int:
+        raise WireError("version", f"v = {v!r}, this code speaks {SCHEMA_VERSION}", codec.kind)
     if fields.get("t") is None:
         fields["t"] = time.time()
+    if not codec.open:
+        extra = fields.keys() - codec.names
+        if extra:
+            raise WireError("unknown_field", ", ".join(sorted(map(str, extra))), codec.kind)
+    body = {"v": SCHEMA_VERSION}
+    nullable = codec.nullable
+    for name, val in fields.items():
+        # None leaves a field out, but is nil where nil is allowed: a nullable field,
+        # or free-form content of an open kind.
+        if val is not None or name in nullable or (codec.open and name not in codec.names):
+            body[name] = val
     try:
-        body = codec.coerce(fields)
-    except WireError as e:
-        e.kind = codec.kind
-        raise
-    data = _packb({"v": SCHEMA_VERSION, **body}, use_bin_type=True)
+        data = _encode(body)
+    except OverflowError as e:
+        raise WireError("magnitude", str(e), codec.kind) from None
+    except (TypeError, ValueError) as e:
+        raise WireError("type", str(e), codec.kind) from None
     if len(data) > codec.max_bytes:
-        raise WireError("oversize", f"{len(data)} bytes > {codec.max_bytes}", str(kind))
+        raise WireError("oversize", f"{len(data)} bytes > {codec.max_bytes}", codec.kind)
+    decode(codec.kind, data)  # the receiver's own check
     return data
-
-
-def _as_bytes(payload: Any) -> bytes:
-    if isinstance(payload, (bytes, bytearray, memoryview)):
-        return payload  # type: ignore[return-value]
-    to_bytes = getattr(payload, "to_bytes", None)  # zenoh.ZBytes
-    if to_bytes is not None:
-        return to_bytes()
-    raise WireError("not_msgpack", f"payload is a {type(payload).__name__}, not bytes")
-
-
-def decode(kind: Kind | str, payload: bytes) -> dict[str, Any]:
-    """Strictly decode one ``kind`` payload (bytes, or a zenoh ZBytes).
-
-    Returns a new dict with ``v``, ``t``, ``seq`` and every field of the kind (absent
-    optional fields are None; vector elements are floats; unknown fields are dropped,
-    except on open-ended kinds).  Raises :class:`WireError` and nothing else.
-    """
-    codec = _codec(kind)
-    if type(payload) is not bytes:
-        payload = _as_bytes(payload)
-    if len(payload) > codec.max_bytes:
-        raise WireError("oversize", f"{len(payload)} bytes > {codec.max_bytes}", codec.kind)
-    try:
-        obj = _unpackb(payload, raw=False, strict_map_key=False)
-    except Exception as e:  # msgpack raises a zoo (ValueError, ExtraData, TypeError, ...)
-        raise WireError("not_msgpack", type(e).__name__, codec.kind) from None
-    if type(obj) is not dict:
-        raise WireError("not_map", f"top level is a {type(obj).__name__}", codec.kind)
-    v = obj.get("v")
-    if v != SCHEMA_VERSION or type(v) is not int:
-        raise WireError("version", f"v = {v!r:.40}, this code speaks {SCHEMA_VERSION}", codec.kind)
-    try:
-        out = codec.check(obj)
-    except WireError as e:
-        e.kind = codec.kind
-        raise
-    except RecursionError:
-        raise WireError("shape", "nested too deep", codec.kind) from None
-    out["v"] = SCHEMA_VERSION
-    return out
 
 
 # ---------------------------------------------------------------------------
 # Node helpers.
+
+
+class _Counts:
+    """Per-key counters with a rate-limited warning (rejections, callback errors)."""
+
+    OTHER_KEYS = "<other keys>"
+
+    def __init__(self, logger: logging.Logger, clock: Callable[[], float], interval: float, max_keys: int) -> None:
+        self._log, self._clock, self._interval, self._max_keys = logger, clock, interval, max_keys
+        self._lock = threading.Lock()
+        self.by_key: dict[str, dict[str, int]] = {}
+        self._last_log: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+
+    def add(self, key: str, reason: str, what: str, exc_info: BaseException | None = None) -> None:
+        now = self._clock()
+        with self._lock:
+            # Bounded because a wildcard subscription lets any peer invent new keys.
+            k = key if key in self.by_key or len(self.by_key) < self._max_keys else self.OTHER_KEYS
+            reasons = self.by_key.setdefault(k, {})
+            reasons[reason] = reasons.get(reason, 0) + 1
+            last = self._last_log.get(k)
+            if last is not None and now - last < self._interval:
+                self._suppressed[k] = self._suppressed.get(k, 0) + 1
+                return
+            self._last_log[k] = now
+            suppressed = self._suppressed.pop(k, 0)
+        more = f" (+{suppressed} more since last report)" if suppressed else ""
+        self._log.warning("%s on %s: %s%s", what, k, reason if exc_info is None else repr(exc_info), more,
+                          exc_info=exc_info)
+
+    def copy(self) -> dict[str, dict[str, int]]:
+        with self._lock:
+            return {k: dict(v) for k, v in self.by_key.items()}
+
+    def totals(self) -> dict[str, int]:
+        with self._lock:
+            return {k: sum(v.values()) for k, v in self.by_key.items()}
 
 
 class Inbox:
@@ -482,45 +433,37 @@ class Inbox:
     Zenoh calls subscriber callbacks from its own threads.
     """
 
-    OTHER_KEYS = "<other keys>"
+    OTHER_KEYS = _Counts.OTHER_KEYS
 
     def __init__(self, *, logger: logging.Logger | None = None, clock: Callable[[], float] = time.monotonic,
                  log_interval_s: float = 1.0, max_keys: int = 64) -> None:
-        self._log = logger or log
+        lg = logger or log
         self._clock = clock
-        self._interval = log_interval_s
-        # Bounded because a wildcard subscription lets any peer invent new keys.
         self._max_keys = max_keys
         self._lock = threading.Lock()
-        self._rejections: dict[str, dict[str, int]] = {}
+        self._rejected = _Counts(lg, clock, log_interval_s, max_keys)
+        self._errors = _Counts(lg, clock, log_interval_s, max_keys)
         self._accepted: dict[str, int] = {}
         self._last_ok: dict[str, float] = {}
-        self._last_log: dict[str, float] = {}
-        self._suppressed: dict[str, int] = {}
 
-    def _bucket(self, key: str, table: dict[str, Any]) -> str:
-        if key in table or len(table) < self._max_keys:
-            return key
-        return self.OTHER_KEYS
-
-    def decode(self, kind: Kind | str, key: str, payload: Any) -> dict[str, Any] | None:
+    def decode(self, kind: Kind | str, key: str, payload: Any) -> Any | None:
         """Decode ``payload`` received on ``key``; None (counted, maybe logged) if rejected."""
         try:
             msg = decode(kind, payload)
         except WireError as e:
-            self._reject(key, e)
+            self._rejected.add(key, e.reason, f"rejected payload ({e.detail:.200})" if e.detail else "rejected payload")
             return None
         except Exception as e:  # a codec bug must not kill a subscriber callback
-            self._reject(key, WireError("internal", repr(e), str(kind)))
+            self._rejected.add(key, "internal", f"rejected payload ({e!r:.200})")
             return None
         now = self._clock()
         with self._lock:
-            k = self._bucket(key, self._accepted)
+            k = key if key in self._accepted or len(self._accepted) < self._max_keys else self.OTHER_KEYS
             self._accepted[k] = self._accepted.get(k, 0) + 1
             self._last_ok[k] = now
         return msg
 
-    def sample(self, kind: Kind | str, sample: Any) -> dict[str, Any] | None:
+    def sample(self, kind: Kind | str, sample: Any) -> Any | None:
         """:meth:`decode` a zenoh Sample (key taken from ``sample.key_expr``)."""
         return self.decode(kind, str(sample.key_expr), sample.payload)
 
@@ -529,19 +472,26 @@ class Inbox:
         _codec(kind)
         return Guard(self, Kind(kind), key)
 
-    def callback(self, kind: Kind | str, on_message: Callable[[str, dict[str, Any]], None]) -> Callable[[Any], None]:
+    def callback(self, kind: Kind | str, on_message: Callable[[str, Any], None]) -> Callable[[Any], None]:
         """A zenoh subscriber callback: decodes each sample, calls ``on_message(key, msg)``
-        for the accepted ones.  Liveliness-style DELETE samples are ignored."""
+        for the accepted ones.  DELETE samples are ignored.  An exception from
+        ``on_message`` is a bug in the receiver: counted per key (:meth:`error_counts`)
+        and logged at most once a second, never raised into Zenoh's thread."""
+        from zenoh import SampleKind  # here, so pure users of the codec never load zenoh
+
         _codec(kind)
-        kind = Kind(kind)
+        kind, delete = Kind(kind), SampleKind.DELETE
 
         def cb(sample: Any) -> None:
-            if str(sample.kind).endswith("DELETE"):  # no zenoh import in the codec
+            if sample.kind == delete:
                 return
             key = str(sample.key_expr)
             msg = self.decode(kind, key, sample.payload)
             if msg is not None:
-                on_message(key, msg)
+                try:
+                    on_message(key, msg)
+                except Exception as e:  # noqa: BLE001 - counted and logged, the loop goes on
+                    self.error(key, e)
         return cb
 
     def reject(self, kind: Kind | str, key: str, detail: str) -> None:
@@ -550,32 +500,23 @@ class Inbox:
         For checks that need more than one field (a zero-length direction, say): the
         payload is dropped and counted like any other rejection.
         """
-        self._reject(key, WireError("value", detail, str(kind)))
+        self._rejected.add(key, "value", f"rejected payload ({kind}: {detail:.200})")
 
-    def _reject(self, key: str, err: WireError) -> None:
-        now = self._clock()
-        with self._lock:
-            k = self._bucket(key, self._rejections)
-            reasons = self._rejections.setdefault(k, {})
-            reasons[err.reason] = reasons.get(err.reason, 0) + 1
-            last = self._last_log.get(k)
-            if last is not None and now - last < self._interval:
-                self._suppressed[k] = self._suppressed.get(k, 0) + 1
-                return
-            self._last_log[k] = now
-            suppressed = self._suppressed.pop(k, 0)
-        self._log.warning("rejected payload on %s: %s%s", k, err,
-                          f" (+{suppressed} more since last report)" if suppressed else "")
+    def error(self, key: str, exc: BaseException) -> None:
+        """Count (and rate-limit the log of) a receiver that raised on an accepted payload."""
+        self._errors.add(key, type(exc).__name__, "error handling a payload", exc_info=exc)
 
     def rejections(self) -> dict[str, dict[str, int]]:
         """Rejections so far: key -> reason -> count (a copy)."""
-        with self._lock:
-            return {k: dict(v) for k, v in self._rejections.items()}
+        return self._rejected.copy()
 
     def rejected_counts(self) -> dict[str, int]:
         """Rejections so far per key (what agent_state's ``rejected`` carries)."""
-        with self._lock:
-            return {k: sum(v.values()) for k, v in self._rejections.items()}
+        return self._rejected.totals()
+
+    def error_counts(self) -> dict[str, int]:
+        """Receiver errors so far per key (what node_status's ``errors`` carries)."""
+        return self._errors.totals()
 
     def accepted_counts(self) -> dict[str, int]:
         """Accepted payloads so far per key (a copy)."""
@@ -589,14 +530,14 @@ class Inbox:
 
 
 class Guard:
-    """:meth:`Inbox.decode` bound to one kind and key: ``guard(payload) -> dict | None``."""
+    """:meth:`Inbox.decode` bound to one kind and key: ``guard(payload) -> message | None``."""
 
     __slots__ = ("inbox", "kind", "key")
 
     def __init__(self, inbox: Inbox, kind: Kind, key: str) -> None:
         self.inbox, self.kind, self.key = inbox, kind, key
 
-    def __call__(self, payload: Any) -> dict[str, Any] | None:
+    def __call__(self, payload: Any) -> Any | None:
         return self.inbox.decode(self.kind, self.key, payload)
 
     def age(self) -> float | None:

@@ -147,8 +147,9 @@ FieldType = Union[Float, Int, Bool, Choice, Ident, Text, Vec, Struct, MapOf, Ope
 class Field:
     """One map entry.
 
-    ``required=False``: may be absent or nil; decodes to None either way, and encode
-    leaves it out when None.  ``nullable=True``: must be present, may be nil.
+    ``required=False``: may be absent (decodes to ``UNSET``; encode leaves it out when
+    given None), but nil is refused.  ``nullable=True``: must be present, may be nil
+    (decodes to None).  A field is never both.
     """
 
     name: str
@@ -341,9 +342,12 @@ REGISTRY: dict[Kind, KeySpec] = {s.kind: s for s in (
     KeySpec(
         Kind.NODE_STATUS, "papac/<table>/status/<role>/<id>", "pub/sub", "every node, for itself",
         "1 Hz",
-        "Health of one node: what it accepted and rejected, per key, since it started.",
+        "Health of one node: what it accepted, rejected and failed on, per key, since it started.",
         (Field("accepted", MapOf(Text(256), COUNT, 64), "accepted payloads so far, per key"),
-         Field("rejected", MapOf(Text(256), COUNT, 64), "rejected payloads so far, per key"),
+         Field("rejected", MapOf(Text(256), COUNT, 64), "rejected payloads so far, per key (broke the contract)"),
+         Field("errors", MapOf(Text(256), COUNT, 64),
+               "payloads that passed decoding but made the node's handler raise, per key (a bug; logged "
+               "at most once a second)"),
          Field("uptime_s", Float(0.0, T_MAX_S, "s"), "time since the node started")),
         max_bytes=LARGE_MAX_BYTES,
     ),
