@@ -24,13 +24,13 @@ from bridges.motion.bridge import (
     BridgeCore,
     Command,
     Mode,
-    measure_step_cost,
-    stoppable_speed,
 )
+from bridges.motion.bench import measure_step_cost
 from bridges.motion.limits import MotionLimits
 from limitcheck import check_stream
-from bridges.motion.separation import SeparationConfig, stop_from_speed
+from bridges.motion.separation import SeparationConfig
 from bridges.motion.smoother import Smoother
+from bridges.motion.stopping import stop_from_speed, stoppable_speed
 from papac_net.config import ConfigError, load_toml
 
 DT = 0.001
@@ -143,7 +143,7 @@ def test_checker_catches_violations():
 
 @pytest.mark.parametrize("kwargs, needle", [
     ({"rate_hz": 0.0}, "rate_hz"),
-    ({"rate_hz": 5.0}, "rate_hz must be >= 10"),
+    ({"rate_hz": 5.0}, "rate_hz: must be >= 10"),
     ({"setpoint_timeout_s": math.nan}, "setpoint_timeout_s"),
     ({"jump_slack_m": -0.01}, "jump_slack_m"),
     ({"rebase_after_s": 0.0}, "rebase_after_s"),

@@ -24,9 +24,9 @@ from bridges.motion.separation import (
     SeparationMonitor,
     SsmState,
     protective_separation,
-    stop_from_speed,
 )
 from bridges.motion.smoother import Smoother
+from bridges.motion.stopping import stop_from_speed
 
 DT = 0.001
 CFG = SeparationConfig()
@@ -44,14 +44,14 @@ def _monitor(cfg: SeparationConfig = CFG, stopped: bool = False) -> SeparationMo
 
 
 @pytest.mark.parametrize("field, value, needle", [
-    ("loop_period_s", 0.0, "loop_period_s must be positive"),
-    ("system_reaction_time_s", -0.01, "system_reaction_time_s must be non-negative"),
+    ("loop_period_s", 0.0, "loop_period_s: must be > 0"),
+    ("system_reaction_time_s", -0.01, "system_reaction_time_s: must be >= 0"),
     ("intrusion_distance_m", math.nan, "intrusion_distance_m"),
     ("human_uncertainty_m", math.inf, "human_uncertainty_m"),
     ("slow_band_m", 0.0, "slow_band_m"),
-    ("assumed_human_speed_mps", 1.0, "assumed_human_speed_mps must be >= 1.6"),
-    ("stale_after_s", 1.0, "stale_after_s"),
-    ("resume_hold_s", "0.5", "resume_hold_s must be a number"),
+    ("assumed_human_speed_mps", 1.0, "assumed_human_speed_mps: must be >= 1.6"),
+    ("stale_after_s", 1.0, "stale_after_s: must be <= max_tracker_age_s"),
+    ("resume_hold_s", "0.5", "resume_hold_s: expected a number"),
 ])
 def test_config_refuses_bad_values_naming_the_field(field, value, needle):
     with pytest.raises(ValueError, match=needle):

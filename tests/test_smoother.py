@@ -17,15 +17,15 @@ from hypothesis import strategies as st
 
 from bridges.motion.limits import MotionLimits
 from limitcheck import check_stream
-from bridges.motion.separation import stop_from_speed
+from bridges.motion.bench import measure_smoother_cost
 from bridges.motion.smoother import (
     MIN_V_SCALE,
     MotionState,
     Smoother,
     SmootherMode,
     _fallback_brake_axis,
-    measure_step_cost,
 )
+from bridges.motion.stopping import stop_from_speed
 
 DT = 0.001
 LIM = MotionLimits()
@@ -486,7 +486,7 @@ def test_last_resort_brake_respects_limits_and_stops(v0, a0, axis):
 
 
 def test_step_cost_measurement_runs():
-    cost = measure_step_cost(n=300)
+    cost = measure_smoother_cost(n=300)
     assert set(cost) >= {"stopping", "monitor", "step", "total", "periods_per_state"}
     assert 0 < cost["total"]["median_us"] <= cost["total"]["p99_us"]
 

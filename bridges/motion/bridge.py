@@ -34,15 +34,15 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Sequence
 
-from bridges.motion.limits import MotionLimits, Vec3
+from bridges.motion.limits import MotionLimits
 from bridges.motion.separation import HumanVelocityFilter, SeparationConfig, SeparationMonitor, SsmState
 from bridges.motion.smoother import Smoother
-from papac_net.config import param
-
-_AXES = ("x", "y", "z")
+from bridges.motion.stopping import stoppable_speed
+from bridges.motion.vec import Vec3, as_number, as_vec3, is_finite3
+from papac_net.config import check_params, param
 
 # Arrival stamps may be up to this much later than the ``now`` of the step that reads
 # them (a subscriber thread stamps a message after the loop read its clock).  An input
@@ -66,18 +66,18 @@ class Mode(enum.StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class BridgeConfig:
-    """Parameters of the bridge core; validated on construction (ValueError names the field)."""
+    """Parameters of the bridge core; validated on construction (ConfigError, a ValueError, names the field)."""
 
-    rate_hz: float = param(1000.0, "Hz", "driver", "positive",
-                           "control rate; one step() per period, >= 10 Hz (dt <= 0.1 s)")
+    # >= 10 Hz: the smoother's period is at most 0.1 s.
+    rate_hz: float = param(1000.0, "Hz", "driver", ">= 10", "control rate; one step() per period")
     setpoint_timeout_s: float = param(
         0.1, "s", "design", "positive",
         "watchdog: no setpoint accepted for longer than this -> brake to rest and hold")
     workspace_min: tuple[float, float, float] = param(
-        (-0.9, -0.1, 0.0), "m", "table geometry", "any",
-        "lower corner of the box setpoints must lie in (table x +-0.825, y 0..0.836, z from the top)")
+        (-0.9, -0.1, 0.0), "m", "table geometry", "< workspace_max",
+        "lower corner of the box setpoints must lie in (table x +-0.825, y 0..0.836, z from the top)", axes="xyz")
     workspace_max: tuple[float, float, float] = param(
-        (0.9, 0.95, 0.3), "m", "table geometry", "any", "upper corner of that box")
+        (0.9, 0.95, 0.3), "m", "table geometry", "any", "upper corner of that box", axes="xyz")
     jump_slack_m: float = param(
         0.02, "m", "design", "nonneg",
         "a setpoint farther (per axis) than max_velocity * elapsed + this from the last accepted one is a jump")
@@ -101,35 +101,7 @@ class BridgeConfig:
         "false: solo mode, track without SSM until a human sample first arrives")
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            raw = getattr(self, f.name)
-            if f.name == "require_human":
-                if not isinstance(raw, bool):
-                    raise ValueError(f"BridgeConfig.require_human must be true or false, got {raw!r}")
-                continue
-            if f.name.startswith("workspace_"):
-                try:
-                    values = tuple(_number(x) for x in raw)
-                except (TypeError, ValueError):
-                    raise ValueError(f"BridgeConfig.{f.name} must be 3 finite numbers (x, y, z), got {raw!r}") from None
-                if len(values) != 3 or not all(math.isfinite(x) for x in values):
-                    raise ValueError(f"BridgeConfig.{f.name} must be 3 finite numbers (x, y, z), got {raw!r}")
-                object.__setattr__(self, f.name, values)
-                continue
-            try:
-                x = _number(raw)
-            except (TypeError, ValueError):
-                raise ValueError(f"BridgeConfig.{f.name} must be a number, got {raw!r}") from None
-            check = f.metadata.get("check")
-            if not math.isfinite(x) or (check == "positive" and x <= 0.0) or (check == "nonneg" and x < 0.0):
-                want = "positive" if check == "positive" else "non-negative"
-                raise ValueError(f"BridgeConfig.{f.name} must be {want} and finite, got {raw!r}")
-            object.__setattr__(self, f.name, x)
-        if self.rate_hz < 10.0:
-            raise ValueError(f"BridgeConfig.rate_hz must be >= 10 (period <= 0.1 s), got {self.rate_hz!r}")
-        for axis, lo, hi in zip(_AXES, self.workspace_min, self.workspace_max):
-            if not lo < hi:
-                raise ValueError(f"BridgeConfig.workspace_min[{axis}] = {lo!r} must be < workspace_max[{axis}] = {hi!r}")
+        check_params(self)
 
     @property
     def dt(self) -> float:
@@ -165,45 +137,6 @@ class Command:
     reason: str
 
 
-def _number(x: Any) -> float:
-    # bool is an int in Python; a flag where a number belongs is an error, not 1.0.
-    if isinstance(x, (bool, str, bytes)):
-        raise TypeError(f"not a number: {x!r}")
-    return float(x)
-
-
-def _parse_vec3(x: Any) -> Vec3 | None:
-    """``x`` as three floats (maybe non-finite), or None if it is not three numbers."""
-    if isinstance(x, (str, bytes)) or x is None:
-        return None
-    try:
-        if len(x) != 3:
-            return None
-        return (_number(x[0]), _number(x[1]), _number(x[2]))
-    except (TypeError, ValueError, OverflowError, IndexError, KeyError):
-        return None
-
-
-def _finite(v: Vec3) -> bool:
-    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
-
-
-def stoppable_speed(d: float, a: float, j: float) -> float:
-    """Largest speed (m/s) from which a jerk-limited stop at zero initial acceleration covers at most ``d`` (m).
-
-    The inverse of ``separation.stop_from_speed`` in its distance: a stop from u under
-    deceleration limit ``a`` (m/s^2) and jerk limit ``j`` (m/s^3) covers
-    B = u^(3/2)/sqrt(j) below the knee u = a^2/j (triangular deceleration) and
-    B = u^2/(2a) + u a/(2j) above it (trapezoidal).
-    """
-    if not d > 0.0:
-        return 0.0
-    u_knee = a * a / j
-    if d <= u_knee * math.sqrt(u_knee / j):
-        return (d * math.sqrt(j)) ** (2.0 / 3.0)
-    return 0.5 * (-u_knee + math.sqrt(u_knee * u_knee + 8.0 * a * d))
-
-
 class BridgeCore:
     """One motion bridge: setpoint guards, watchdog, separation monitoring, ruckig smoothing.
 
@@ -219,8 +152,8 @@ class BridgeCore:
         if abs(ssm.loop_period_s - dt) > 1e-9 * dt:
             raise ValueError(f"SeparationConfig.loop_period_s ({ssm.loop_period_s!r} s) must equal "
                              f"1 / BridgeConfig.rate_hz ({dt!r} s)")
-        p0 = _parse_vec3(start_p)
-        if p0 is None or not _finite(p0):
+        p0 = as_vec3(start_p)
+        if p0 is None or not is_finite3(p0):
             raise ValueError(f"start_p must be 3 finite numbers (m), got {start_p!r}")
         self._limits = limits
         self._cfg = cfg
@@ -327,8 +260,8 @@ class BridgeCore:
         ``p``, so it is continuous only if ``p`` is where the hand already was.  Raises
         ValueError, changing nothing, if ``p`` is not three finite numbers.
         """
-        p0 = _parse_vec3(p)
-        if p0 is None or not _finite(p0):
+        p0 = as_vec3(p)
+        if p0 is None or not is_finite3(p0):
             raise ValueError(f"p must be 3 finite numbers (m), got {p!r}")
         self._smoother.reset(p0)
         self._sp_p, self._sp_v, self._sp_t = None, (0.0, 0.0, 0.0), -math.inf
@@ -402,14 +335,14 @@ class BridgeCore:
                 or abs(p[2] - ref_p[2]) > vmax[2] * elapsed + slack)
 
     def _offer_setpoint(self, now: float, p: Any, v: Any) -> bool:
-        p3, v3 = _parse_vec3(p), _parse_vec3(v)
+        p3, v3 = as_vec3(p), as_vec3(v)
         try:
-            t = _number(now)
+            t = as_number(now)
         except (TypeError, ValueError, OverflowError):
             return self._reject("rejected_malformed")
         if p3 is None or v3 is None:
             return self._reject("rejected_malformed")
-        if not (_finite(p3) and _finite(v3) and math.isfinite(t)):
+        if not (is_finite3(p3) and is_finite3(v3) and math.isfinite(t)):
             return self._reject("rejected_non_finite")
         lo, hi = self._lo, self._hi
         if not (lo[0] <= p3[0] <= hi[0] and lo[1] <= p3[1] <= hi[1] and lo[2] <= p3[2] <= hi[2]):
@@ -453,20 +386,20 @@ class BridgeCore:
         return (out[0], out[1], out[2])
 
     def _offer_human(self, now: Any, p: Any, vel: Any) -> bool:
-        p3 = _parse_vec3(p)
+        p3 = as_vec3(p)
         try:
-            t = _number(now)
+            t = as_number(now)
         except (TypeError, ValueError, OverflowError):
             return self._reject("human_rejected_malformed")
         if p3 is None:
             return self._reject("human_rejected_malformed")
         if vel is not None:
-            v3 = _parse_vec3(vel)
+            v3 = as_vec3(vel)
             if v3 is None:
                 return self._reject("human_rejected_malformed")
-            if not _finite(v3):
+            if not is_finite3(v3):
                 return self._reject("human_rejected_non_finite")
-        if not (_finite(p3) and math.isfinite(t)):
+        if not (is_finite3(p3) and math.isfinite(t)):
             return self._reject("human_rejected_non_finite")
         lo, hi = self._h_lo, self._h_hi
         if not (lo[0] <= p3[0] <= hi[0] and lo[1] <= p3[1] <= hi[1] and lo[2] <= p3[2] <= hi[2]):
@@ -552,60 +485,3 @@ class BridgeCore:
             self._last_error = f"{self._last_error}; brake: {type(exc).__name__}: {exc}"
             out = self._smoother.state
         return Command(out.p, out.v, out.a, Mode.WATCHDOG_STOP, 0.0, math.inf, math.inf, True, "internal error: braking")
-
-
-# --------------------------------------------------------------------- step cost
-
-
-def measure_step_cost(n: int = 20000) -> dict[str, Any]:
-    """Time ``BridgeCore.step`` at the default 1 kHz with a human present.
-
-    ``n`` periods of a hand following a 120 Hz setpoint stream along a Lissajous path over
-    the table (about 1.5 m/s peak), next to a human hand sampled at 120 Hz that approaches
-    and withdraws, so that tracking, slowed and protective-stop periods all occur.  The
-    clock is simulated (one period per step); only the step call itself is timed.
-    Returns median/p99/max in microseconds, the median cost of the two offer calls, and
-    the periods spent per mode.
-    """
-    import time
-
-    cfg = BridgeConfig()
-    core = BridgeCore(MotionLimits(), SeparationConfig(loop_period_s=cfg.dt), cfg, (0.3, 0.42, 0.1))
-    clock = time.perf_counter_ns
-    steps: list[int] = []
-    offers: list[int] = []
-    modes = {m.value: 0 for m in Mode}
-    t0, dt, every = 1000.0, cfg.dt, round(cfg.rate_hz / 120.0)
-    for k in range(n):
-        t = k * dt
-        now = t0 + t
-        if k % every == 0:
-            sp = (0.3 * math.cos(5.0 * t), 0.42 + 0.3 * math.sin(7.0 * t), 0.1 + 0.05 * math.sin(3.0 * t))
-            sv = (-1.5 * math.sin(5.0 * t), 2.1 * math.cos(7.0 * t), 0.15 * math.cos(3.0 * t))
-            h = (0.7 + 0.5 * math.cos(0.8 * t), 0.42, 0.1)
-            a = clock()
-            core.offer_setpoint(now, sp, sv)
-            core.offer_human(now, h)
-            offers.append(clock() - a)
-        a = clock()
-        cmd = core.step(now)
-        steps.append(clock() - a)
-        modes[cmd.mode.value] += 1
-    steps.sort()
-    offers.sort()
-    return {
-        "what": "BridgeCore.step, 1 kHz, human present",
-        "n": n,
-        "median_us": steps[len(steps) // 2] / 1000.0,
-        "p99_us": steps[min(len(steps) - 1, int(0.99 * len(steps)))] / 1000.0,
-        "max_us": steps[-1] / 1000.0,
-        "offer_pair_median_us": offers[len(offers) // 2] / 1000.0,
-        "periods_per_mode": modes,
-        "counters": {k: v for k, v in core.counters.items() if v and not k.startswith("periods")},
-    }
-
-
-if __name__ == "__main__":
-    import json
-
-    print(json.dumps(measure_step_cost()))

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-Vec3 = tuple[float, float, float]
+from bridges.motion.vec import Vec3
 
 
 @dataclass

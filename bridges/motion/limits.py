@@ -27,51 +27,34 @@ stopping data), or the stops the monitor relies on are fiction.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-from papac_net.config import param
-
-Vec3 = tuple[float, float, float]
-
-_AXES = ("x", "y", "z")
+from bridges.motion.vec import Vec3
+from papac_net.config import check_params, param
 
 
 @dataclass(frozen=True, slots=True)
 class MotionLimits:
-    """Per-axis (x, y, z) limits of the hand in the table frame; all must be positive and finite."""
+    """Per-axis (x, y, z) limits of the hand in the table frame; validated on construction
+    (ConfigError, a ValueError, names the field and the axis)."""
 
-    max_velocity: tuple[float, float, float] = param(
-        (2.0, 2.0, 1.2), "m/s", "design", "positive", "normal velocity limit per axis (scaled by v_scale)")
-    max_acceleration: tuple[float, float, float] = param(
-        (15.0, 15.0, 10.0), "m/s^2", "design", "positive", "normal acceleration limit per axis")
-    max_jerk: tuple[float, float, float] = param(
-        (300.0, 300.0, 200.0), "m/s^3", "design", "positive", "normal jerk limit per axis")
-    brake_acceleration: tuple[float, float, float] = param(
-        (25.0, 25.0, 18.0), "m/s^2", "arm stopping data", "positive",
-        "deceleration limit of protective stops and speed shedding, >= max_acceleration")
-    brake_jerk: tuple[float, float, float] = param(
-        (600.0, 600.0, 400.0), "m/s^3", "arm stopping data", "positive",
-        "jerk limit of protective stops and speed shedding, >= max_jerk")
+    max_velocity: Vec3 = param(
+        (2.0, 2.0, 1.2), "m/s", "design", "positive", "normal velocity limit per axis (scaled by v_scale)", axes="xyz")
+    max_acceleration: Vec3 = param(
+        (15.0, 15.0, 10.0), "m/s^2", "design", "positive", "normal acceleration limit per axis", axes="xyz")
+    max_jerk: Vec3 = param(
+        (300.0, 300.0, 200.0), "m/s^3", "design", "positive", "normal jerk limit per axis", axes="xyz")
+    # Braking limits are never below the normal ones: a stop has to be able to begin from
+    # any state normal motion reaches.
+    brake_acceleration: Vec3 = param(
+        (25.0, 25.0, 18.0), "m/s^2", "arm stopping data", "positive & >= max_acceleration",
+        "deceleration limit of protective stops and speed shedding", axes="xyz")
+    brake_jerk: Vec3 = param(
+        (600.0, 600.0, 400.0), "m/s^3", "arm stopping data", "positive & >= max_jerk",
+        "jerk limit of protective stops and speed shedding", axes="xyz")
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            raw = getattr(self, f.name)
-            try:
-                values = tuple(float(x) for x in raw)
-            except (TypeError, ValueError):
-                raise ValueError(f"MotionLimits.{f.name} must be 3 numbers (x, y, z), got {raw!r}") from None
-            if len(values) != 3:
-                raise ValueError(f"MotionLimits.{f.name} must be 3 numbers (x, y, z), got {raw!r}")
-            for axis, x in zip(_AXES, values):
-                if not (math.isfinite(x) and x > 0.0):
-                    raise ValueError(f"MotionLimits.{f.name}[{axis}] must be positive and finite, got {x!r}")
-            object.__setattr__(self, f.name, values)
-        for brake, normal in (("brake_acceleration", "max_acceleration"), ("brake_jerk", "max_jerk")):
-            for axis, b, n in zip(_AXES, getattr(self, brake), getattr(self, normal)):
-                if b < n:
-                    raise ValueError(
-                        f"MotionLimits.{brake}[{axis}] = {b!r} must be >= {normal}[{axis}] = {n!r}: "
-                        "a stop has to be able to begin from any state normal motion reaches")
+        check_params(self)
 
     def scaled_velocity(self, v_scale: float) -> Vec3:
         """The velocity limit (m/s, per axis) after scaling by ``v_scale`` in [0, 1]."""

@@ -31,11 +31,13 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Sequence
 
-from bridges.motion.limits import MotionLimits, Vec3
-from papac_net.config import param
+from bridges.motion.limits import MotionLimits
+from bridges.motion.stopping import speed_for_budget
+from bridges.motion.vec import Vec3, check_vec3, finite_vec3
+from papac_net.config import check_params, param
 
 # ISO 13855: approach speed of hand/arm (K = 2000 mm/s), and of the walking body
 # (1600 mm/s), the lowest speed that standard allows one to assume.
@@ -51,7 +53,7 @@ class SsmState(enum.Enum):
 
 @dataclass(frozen=True, slots=True)
 class SeparationConfig:
-    """Parameters of the separation monitor; validated on construction (ValueError names the field)."""
+    """Parameters of the separation monitor; validated on construction (ConfigError, a ValueError, names the field)."""
 
     loop_period_s: float = param(0.001, "s", "bridge", "positive", "control period; the monitor is stepped once per period")
     system_reaction_time_s: float = param(
@@ -63,9 +65,10 @@ class SeparationConfig:
     robot_uncertainty_m: float = param(
         0.02, "m", "driver tracking error (sim arm p99 0.2 mm; real arms: calibration)", "nonneg", "Z_r: commanded vs actual tool point, plus calibration")
     assumed_human_speed_mps: float = param(
-        ISO13855_HAND_SPEED, "m/s", "ISO 13855", "positive",
-        "v_h when the tracker's velocity is stale or unknown; >= 1.6 (ISO 13855)")
-    stale_after_s: float = param(0.1, "s", "design", "positive", "tracker age beyond which its velocity is not trusted")
+        ISO13855_HAND_SPEED, "m/s", "ISO 13855", f">= {ISO13855_WALKING_SPEED}",
+        "v_h when the tracker's velocity is stale or unknown; ISO 13855 allows no less")
+    stale_after_s: float = param(0.1, "s", "design", "positive & <= max_tracker_age_s",
+                                 "tracker age beyond which its velocity is not trusted")
     max_tracker_age_s: float = param(0.5, "s", "design", "positive", "tracker age beyond which the monitor stops")
     slow_band_m: float = param(0.15, "m", "design", "positive", "width of the slowed band above S_p")
     slow_hysteresis_m: float = param(
@@ -74,24 +77,7 @@ class SeparationConfig:
     resume_hold_s: float = param(0.3, "s", "design", "nonneg", "... held without interruption this long")
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            x = getattr(self, f.name)
-            if isinstance(x, bool) or not isinstance(x, (int, float)):
-                raise ValueError(f"SeparationConfig.{f.name} must be a number, got {x!r}")
-            x = float(x)
-            check = f.metadata.get("check")
-            if not math.isfinite(x) or (check == "positive" and x <= 0.0) or (check == "nonneg" and x < 0.0):
-                want = "positive" if check == "positive" else "non-negative"
-                raise ValueError(f"SeparationConfig.{f.name} must be {want} and finite, got {x!r}")
-            object.__setattr__(self, f.name, x)
-        if self.assumed_human_speed_mps < ISO13855_WALKING_SPEED:
-            raise ValueError(
-                f"SeparationConfig.assumed_human_speed_mps must be >= {ISO13855_WALKING_SPEED} m/s (ISO 13855), "
-                f"got {self.assumed_human_speed_mps!r}")
-        if self.stale_after_s > self.max_tracker_age_s:
-            raise ValueError(
-                f"SeparationConfig.stale_after_s ({self.stale_after_s!r}) must be <= max_tracker_age_s "
-                f"({self.max_tracker_age_s!r})")
+        check_params(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,17 +106,16 @@ def protective_separation(v_h: float, v_r: float, t_r: float, t_s: float, b_s: f
     return v_h * (t_r + t_s) + v_r * t_r + b_s + c + z_d + z_r
 
 
-def stop_from_speed(u: float, a: float, j: float) -> tuple[float, float]:
-    """(T, B): time (s) and distance (m) of a jerk-limited stop from speed u (m/s) at zero acceleration.
+@dataclass(frozen=True, slots=True)
+class _FilterParams:
+    """HumanVelocityFilter's constructor arguments, checked like every other parameter."""
 
-    Jerk -j until the deceleration reaches a (if it does), hold, jerk +j back to zero.  The
-    velocity curve is point-symmetric about its midpoint, so B = u T / 2.  This is exactly
-    what ruckig computes for one axis under the same limits.
-    """
-    if u <= 0.0:
-        return 0.0, 0.0
-    t = u / a + a / j if u * j >= a * a else 2.0 * math.sqrt(u / j)
-    return t, 0.5 * u * t
+    cutoff_hz: float = param(8.0, "Hz", "design", "positive", "low-pass cutoff")
+    max_gap_s: float = param(0.25, "s", "design", "positive", "a longer gap restarts the track")
+    min_dt_s: float = param(0.002, "s", "design", "positive & < max_gap_s", "shorter steps are ignored")
+
+    def __post_init__(self) -> None:
+        check_params(self, "HumanVelocityFilter")
 
 
 class HumanVelocityFilter:
@@ -148,14 +133,10 @@ class HumanVelocityFilter:
     """
 
     def __init__(self, cutoff_hz: float = 8.0, max_gap_s: float = 0.25, min_dt_s: float = 0.002) -> None:
-        for name, x in (("cutoff_hz", cutoff_hz), ("max_gap_s", max_gap_s), ("min_dt_s", min_dt_s)):
-            if not (math.isfinite(x) and x > 0.0):
-                raise ValueError(f"HumanVelocityFilter.{name} must be positive and finite, got {x!r}")
-        if min_dt_s >= max_gap_s:
-            raise ValueError(f"HumanVelocityFilter.min_dt_s ({min_dt_s!r}) must be < max_gap_s ({max_gap_s!r})")
-        self._omega = 2.0 * math.pi * cutoff_hz
-        self._max_gap = max_gap_s
-        self._min_dt = min_dt_s
+        p = _FilterParams(cutoff_hz, max_gap_s, min_dt_s)
+        self._omega = 2.0 * math.pi * p.cutoff_hz
+        self._max_gap = p.max_gap_s
+        self._min_dt = p.min_dt_s
         self.reset()
 
     def reset(self) -> None:
@@ -179,12 +160,9 @@ class HumanVelocityFilter:
         Non-finite input raises ValueError and leaves the filter unchanged.
         """
         t = float(t_s)
-        try:
-            p3 = (float(p[0]), float(p[1]), float(p[2]))
-        except (TypeError, ValueError, IndexError):
-            raise ValueError(f"p must be 3 numbers, got {p!r}") from None
-        if len(p) != 3 or not (math.isfinite(t) and all(math.isfinite(c) for c in p3)):
-            raise ValueError(f"sample must be finite with 3 coordinates, got t={t_s!r} p={p!r}")
+        p3 = check_vec3("p", p)
+        if not math.isfinite(t):
+            raise ValueError(f"t_s must be finite, got {t_s!r}")
         if self._t is None or self._p is None or t - self._t > self._max_gap:
             self._t, self._p, self._v = t, p3, None
             return None
@@ -200,20 +178,6 @@ class HumanVelocityFilter:
             self._v = (v[0] + alpha * (raw[0] - v[0]), v[1] + alpha * (raw[1] - v[1]), v[2] + alpha * (raw[2] - v[2]))
         self._t, self._p = t, p3
         return self._v
-
-
-def _finite3(x: Sequence[float] | None) -> Vec3 | None:
-    if x is None:
-        return None
-    try:
-        if len(x) != 3:
-            return None
-        x0, x1, x2 = float(x[0]), float(x[1]), float(x[2])
-    except (TypeError, ValueError):
-        return None
-    if math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2):
-        return (x0, x1, x2)
-    return None
 
 
 class SeparationMonitor:
@@ -277,24 +241,8 @@ class SeparationMonitor:
         return min(1.0, u / self._max_speed)
 
     def _speed_for_budget(self, budget: float, v_h: float, t_r: float) -> float:
-        """Largest u >= 0 with R(u) = u T_r + v_h T(u) + B(u) <= budget (R is increasing)."""
-        a, j = self._brake_a, self._brake_j
-        u_knee = a * a / j  # above: trapezoidal deceleration; below: triangular
-        t_knee, b_knee = stop_from_speed(u_knee, a, j)
-        if u_knee * t_r + v_h * t_knee + b_knee <= budget:
-            # R(u) = u^2/(2a) + u (T_r + v_h/a + a/(2j)) + v_h a/j: the positive root.
-            b = t_r + v_h / a + a / (2.0 * j)
-            return a * (-b + math.sqrt(b * b + 2.0 * (budget - v_h * a / j) / a))
-        # Triangular branch, w = sqrt(u): f(w) = w^3/sqrt(j) + T_r w^2 + 2 v_h w/sqrt(j) - budget,
-        # increasing and convex for w >= 0, so Newton from the knee (f >= 0) descends monotonically.
-        sj = math.sqrt(j)
-        w = math.sqrt(u_knee)
-        for _ in range(30):
-            f = w ** 3 / sj + t_r * w * w + 2.0 * v_h * w / sj - budget
-            if f <= 1e-12:
-                break
-            w -= f / (3.0 * w * w / sj + 2.0 * t_r * w + 2.0 * v_h / sj)
-        return max(w, 0.0) ** 2
+        """Largest u >= 0 with R(u) = u T_r + v_h T(u) + B(u) <= budget, at the weakest braking limits."""
+        return speed_for_budget(budget, v_h, t_r, self._brake_a, self._brake_j)
 
     def step(self, robot_p: Sequence[float], robot_v: Sequence[float], human_p: Sequence[float] | None,
              human_v: Sequence[float] | None, tracker_age_s: float, stop_time_s: float,
@@ -309,8 +257,8 @@ class SeparationMonitor:
         protective stop, never an exception.
         """
         c = self._cfg
-        r_p, r_v, h_p = _finite3(robot_p), _finite3(robot_v), _finite3(human_p)
-        h_v = _finite3(human_v)
+        r_p, r_v, h_p = finite_vec3(robot_p), finite_vec3(robot_v), finite_vec3(human_p)
+        h_v = finite_vec3(human_v)
         age = float(tracker_age_s)
         t_s, b_s = float(stop_time_s), float(stop_distance_m)
         if r_p is None or r_v is None or not (math.isfinite(t_s) and math.isfinite(b_s)) or t_s < 0 or b_s < 0:

@@ -49,10 +49,11 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple, Sequence
 
-import ruckig
 from ruckig import ControlInterface, InputParameter, OutputParameter, Ruckig, Synchronization, Trajectory
 
-from bridges.motion.limits import MotionLimits, Vec3
+from bridges.motion.limits import MotionLimits
+from bridges.motion.stopping import stopping_bound
+from bridges.motion.vec import ZERO3, Vec3, check_vec3
 
 # Below this scale the velocity limit is treated as zero: ruckig's profiles degenerate
 # numerically as max_velocity -> 0, and 0.1 % of 2 m/s is rest for any practical purpose.
@@ -67,7 +68,6 @@ _REL_TOL = 1e-9
 # passes with room to spare rather than by rounding.
 _SHED_MARGIN = 1e-6
 
-_ZERO: Vec3 = (0.0, 0.0, 0.0)
 
 
 class MotionState(NamedTuple):
@@ -103,16 +103,6 @@ class StopEstimate:
     distance_m: float
     stop_point: Vec3
     exact: bool
-
-
-def _finite_vec3(x: Sequence[float], name: str) -> Vec3:
-    try:
-        x0, x1, x2 = (float(c) for c in x)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 numbers (x, y, z), got {x!r}") from None
-    if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
-        raise ValueError(f"{name} must be finite, got {(x0, x1, x2)!r}")
-    return (x0, x1, x2)
 
 
 def _fallback_brake_axis(p: float, v: float, a: float, amax: float, jmax: float, dt: float) -> tuple[float, float, float]:
@@ -152,11 +142,11 @@ class Smoother:
         self._offline = Ruckig(3)
         self._stop_inp = InputParameter(3)
         self._stop_traj = Trajectory(3)
-        self._configure_velocity(self._stop_inp, _ZERO)
+        self._configure_velocity(self._stop_inp, ZERO3)
         self._error_count = 0
         self._fallback_count = 0
         self._last_error: str | None = None
-        self.reset(_ZERO)
+        self.reset(ZERO3)
 
     # ----------------------------------------------------------------- public API
 
@@ -193,7 +183,7 @@ class Smoother:
     def last_error(self) -> str | None:
         return self._last_error
 
-    def reset(self, p: Sequence[float], v: Sequence[float] = _ZERO, a: Sequence[float] = _ZERO) -> None:
+    def reset(self, p: Sequence[float], v: Sequence[float] = ZERO3, a: Sequence[float] = ZERO3) -> None:
         """Set the current state (p m, v m/s, a m/s^2), e.g. to the arm's measured pose.
 
         The state must lie within the hardware envelope, per axis |v| <= max_velocity,
@@ -201,7 +191,7 @@ class Smoother:
         velocity while it ramps the acceleration away) within max_velocity, or the next
         output could not respect the limits; ValueError otherwise.
         """
-        p3, v3, a3 = _finite_vec3(p, "p"), _finite_vec3(v, "v"), _finite_vec3(a, "a")
+        p3, v3, a3 = check_vec3("p", p), check_vec3("v", v), check_vec3("a", a)
         lim = self._limits
         for i, axis in enumerate("xyz"):
             vmax = lim.max_velocity[i] * (1.0 + _REL_TOL)
@@ -220,7 +210,7 @@ class Smoother:
         self._fault_brake = False
         self._mode = SmootherMode.TRACK
 
-    def step(self, target_p: Sequence[float], target_v: Sequence[float] = _ZERO, v_scale: float = 1.0) -> MotionState:
+    def step(self, target_p: Sequence[float], target_v: Sequence[float] = ZERO3, v_scale: float = 1.0) -> MotionState:
         """Advance one period towards the target; return the new commanded state.
 
         ``target_p`` (m) and ``target_v`` (m/s) are the agent's latest hand setpoint;
@@ -229,8 +219,8 @@ class Smoother:
         brakes to rest at the braking limits.  Non-finite inputs raise ValueError before
         anything changes (the caller should then ``brake()``).
         """
-        tp = _finite_vec3(target_p, "target_p")
-        tv = _finite_vec3(target_v, "target_v")
+        tp = check_vec3("target_p", target_p)
+        tv = check_vec3("target_v", target_v)
         s = float(v_scale)
         if not math.isfinite(s):
             raise ValueError(f"v_scale must be finite, got {v_scale!r}")
@@ -240,10 +230,10 @@ class Smoother:
             # that a target ruckig keeps refusing cannot make the hand alternate between
             # braking and shedding while it keeps moving.
             if not self._at_rest():
-                return self._velocity_step(_ZERO, SmootherMode.BRAKE)
+                return self._velocity_step(ZERO3, SmootherMode.BRAKE)
             self._fault_brake = False
         if s < MIN_V_SCALE:
-            return self._velocity_step(_ZERO, SmootherMode.BRAKE)
+            return self._velocity_step(ZERO3, SmootherMode.BRAKE)
         vmax = self._limits.scaled_velocity(s)
         if self._feasible(vmax):
             return self._track_step(tp, tv, s, vmax)
@@ -251,7 +241,7 @@ class Smoother:
 
     def brake(self) -> MotionState:
         """Advance one period of a stop to rest at the braking limits (protective/watchdog stop)."""
-        return self._velocity_step(_ZERO, SmootherMode.BRAKE)
+        return self._velocity_step(ZERO3, SmootherMode.BRAKE)
 
     def stopping(self, p: Sequence[float] | None = None, v: Sequence[float] | None = None,
                  a: Sequence[float] | None = None) -> StopEstimate:
@@ -261,15 +251,15 @@ class Smoother:
         interface, target velocity 0, braking limits, no synchronisation: each axis stops
         as fast as it can), so the online brake follows exactly this trajectory.
         """
-        p3 = self._p if p is None else _finite_vec3(p, "p")
-        v3 = self._v if v is None else _finite_vec3(v, "v")
-        a3 = self._a if a is None else _finite_vec3(a, "a")
+        p3 = self._p if p is None else check_vec3("p", p)
+        v3 = self._v if v is None else check_vec3("v", v)
+        a3 = self._a if a is None else check_vec3("a", a)
         inp = self._stop_inp
         # Planned from the origin and shifted: the velocity interface does not depend on
         # position, and ruckig 0.19.4's position_extrema for the velocity interface always
         # include 0 instead of the start position (checked against dense sampling), which
         # is right only when the start is the origin.
-        inp.current_position = _ZERO
+        inp.current_position = ZERO3
         inp.current_velocity = v3
         inp.current_acceleration = a3
         traj = self._stop_traj
@@ -306,7 +296,7 @@ class Smoother:
         inp.max_acceleration = lim.brake_acceleration
         inp.max_jerk = lim.brake_jerk
         inp.target_velocity = target_v
-        inp.target_acceleration = _ZERO
+        inp.target_acceleration = ZERO3
 
     def _configure_track(self, s: float, vmax: Vec3) -> None:
         inp = self._inp
@@ -315,7 +305,7 @@ class Smoother:
         inp.max_velocity = vmax
         inp.max_acceleration = self._limits.max_acceleration
         inp.max_jerk = self._limits.max_jerk
-        inp.target_acceleration = _ZERO
+        inp.target_acceleration = ZERO3
 
     def _at_rest(self) -> bool:
         # ruckig's stops end within rounding of zero (1e-16), not always exactly on it.
@@ -384,7 +374,7 @@ class Smoother:
             self._config = None
             if failure is not None:
                 self._online_failure(f"track (unsynchronised): {failure}")
-                return self._velocity_step(_ZERO, SmootherMode.BRAKE)
+                return self._velocity_step(ZERO3, SmootherMode.BRAKE)
         self._mode = SmootherMode.TRACK
         self._shed_key = None
         return self.state
@@ -401,8 +391,8 @@ class Smoother:
                 self._shed_key = None
             return self.state
         self._online_failure(f"{mode.value}: {failure}")
-        if target_v != _ZERO:
-            return self._velocity_step(_ZERO, SmootherMode.BRAKE)
+        if target_v != ZERO3:
+            return self._velocity_step(ZERO3, SmootherMode.BRAKE)
         return self._fallback_step()
 
     def _update(self, amax: Vec3, jmax: Vec3) -> str | None:
@@ -485,90 +475,7 @@ class Smoother:
         self._fault_brake = True
 
     def _stopping_bound(self, p: Vec3, v: Vec3, a: Vec3) -> StopEstimate:
-        """Closed-form upper bounds on T_s and B_s, for when ruckig cannot compute them.
-
-        Per axis: the speed can still grow to v_pk = |v| + a^2/(2 J) while the acceleration
-        is ramped towards braking; zeroing |a| takes |a|/J, braking from v_pk at most
-        v_pk/A + A/J, and nothing moves faster than v_pk meanwhile.
-        """
+        """Closed-form upper bounds on T_s and B_s (``stopping.stopping_bound``), for when ruckig cannot compute them."""
         lim = self._limits
-        t_max, d2 = 0.0, 0.0
-        for i in range(3):
-            amax, jmax = lim.brake_acceleration[i], lim.brake_jerk[i]
-            v_pk = abs(v[i]) + a[i] * a[i] / (2.0 * jmax)
-            t_i = abs(a[i]) / jmax + v_pk / amax + amax / jmax
-            t_max = max(t_max, t_i)
-            d2 += (v_pk * t_i) ** 2
-        return StopEstimate(t_max, math.sqrt(d2), p, False)
-
-
-# --------------------------------------------------------------------- step cost
-
-
-def measure_step_cost(n: int = 20000, dt: float = 0.001) -> dict[str, dict[str, float]]:
-    """Time the per-period work of the motion bridge: stopping + monitor + step.
-
-    Runs ``n`` periods of a hand following a moving setpoint (a 0.3 m Lissajous path at
-    about 1.5 m/s peak) next to a simulated human hand that approaches and withdraws, so
-    that tracking, slowed, braking and resuming periods all occur.  Returns, for each of
-    "stopping", "monitor", "step" and "total", the median, p99 and max in microseconds.
-    """
-    import time
-
-    from bridges.motion.separation import HumanVelocityFilter, SeparationConfig, SeparationMonitor, SsmState
-
-    smoother = Smoother(MotionLimits(), dt)
-    monitor = SeparationMonitor(SeparationConfig(loop_period_s=dt), smoother.limits)
-    filt = HumanVelocityFilter()
-    smoother.reset((0.3, 0.0, 0.1))
-    samples: dict[str, list[int]] = {"stopping": [], "monitor": [], "step": [], "total": []}
-    states = {s.name: 0 for s in SsmState}
-    clock = time.perf_counter_ns
-    last_sample_t = -1.0
-    for k in range(n):
-        t = k * dt
-        target = (0.3 * math.cos(5.0 * t), 0.3 * math.sin(7.0 * t), 0.1 + 0.05 * math.sin(3.0 * t))
-        target_v = (-1.5 * math.sin(5.0 * t), 2.1 * math.cos(7.0 * t), 0.15 * math.cos(3.0 * t))
-        # Human hand: oscillates between 1.2 m and 0.3 m from the table centre, 120 Hz, 40 ms old.
-        sample_t = math.floor((t - 0.04) * 120.0) / 120.0
-        h = (0.75 + 0.45 * math.cos(0.8 * sample_t), 0.2, 0.1)
-        if sample_t != last_sample_t:
-            filt.update(sample_t, h)
-            last_sample_t = sample_t
-        t0 = clock()
-        stop = smoother.stopping()
-        t1 = clock()
-        p, v, _ = smoother.state
-        decision = monitor.step(p, v, h, filt.velocity, t - sample_t, stop.time_s, stop.distance_m)
-        t2 = clock()
-        if decision.state is SsmState.PROTECTIVE_STOP:
-            smoother.brake()
-        else:
-            smoother.step(target, target_v, decision.v_scale)
-        t3 = clock()
-        states[decision.state.name] += 1
-        samples["stopping"].append(t1 - t0)
-        samples["monitor"].append(t2 - t1)
-        samples["step"].append(t3 - t2)
-        samples["total"].append(t3 - t0)
-    result: dict[str, dict[str, float]] = {}
-    for name, xs in samples.items():
-        xs.sort()
-        result[name] = {
-            "median_us": xs[len(xs) // 2] / 1000.0,
-            "p99_us": xs[min(len(xs) - 1, int(0.99 * len(xs)))] / 1000.0,
-            "max_us": xs[-1] / 1000.0,
-        }
-    result["periods_per_state"] = {name: float(c) for name, c in states.items()}
-    return result
-
-
-if __name__ == "__main__":
-    import platform
-
-    print(f"ruckig {getattr(ruckig, '__version__', '?')}, Python {platform.python_version()}, {platform.processor() or platform.machine()}")
-    cost = measure_step_cost()
-    states = cost.pop("periods_per_state")
-    for name, row in cost.items():
-        print(f"{name:9s} median {row['median_us']:7.2f} us   p99 {row['p99_us']:7.2f} us   max {row['max_us']:8.2f} us")
-    print("periods per monitor state:", {k: int(v) for k, v in states.items()})
+        t_s, b_s = stopping_bound(v, a, lim.brake_acceleration, lim.brake_jerk)
+        return StopEstimate(t_s, b_s, p, False)

@@ -38,12 +38,12 @@ See docs/drivers.md for how a real arm (UR RTDE, Franka) fits behind this.
 
 from __future__ import annotations
 
-import math
 from typing import Protocol, Sequence, runtime_checkable
 
+from bridges.motion.vec import Vec3, check_vec3
 from papac_net.model.keepout import KeepOut
 
-Vec3 = tuple[float, float, float]
+__all__ = ["Driver", "DriverError", "Vec3", "check_vec3"]  # check_vec3: for drivers to validate a setpoint
 
 
 class DriverError(RuntimeError):
@@ -88,17 +88,3 @@ class Driver(Protocol):
     def stop(self) -> None:
         """Bring the arm to rest and release it (idempotent)."""
         ...
-
-
-def check_vec3(name: str, value: Sequence[float]) -> Vec3:
-    """``value`` as a tuple of three finite floats, or ``ValueError`` naming ``name``.
-
-    For drivers to validate a setpoint before touching any state.
-    """
-    try:
-        x, y, z = (float(c) for c in value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected three numbers, got {value!r}") from exc
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-        raise ValueError(f"{name}: not finite: {value!r}")
-    return (x, y, z)
