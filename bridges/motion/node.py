@@ -28,7 +28,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from papac_net.config import load_toml
 from papac_net.nodes.node import Node, setup_logging
@@ -37,10 +37,16 @@ from papac_net.task.view import TaskView
 from papac_net.wire import contract as c
 from papac_net.wire.session import add_zenoh_args
 
+from bridges.motion.bench import percentile
+from bridges.motion.bridge import BridgeCore, Command, Mode
 from bridges.motion.drivers.avatar import AvatarDriver
+from bridges.motion.drivers.base import Driver
+from bridges.motion.vec import Vec3
 
 SPIN_S = 0.0003  # wake this long before a deadline and spin: sleep overshoots ~0.1 ms
 STATE_PERIOD_S = 0.02
+# A command this close to v = a = 0 is at rest: ruckig's stops end within rounding of zero.
+REST_EPS = 1e-9
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
@@ -64,15 +70,170 @@ def make_driver(name: str, side: str, start: tuple[float, float, float], period:
     return SimArm(side=side, period_s=period, start=start)
 
 
-def _pct(vals, q: float) -> float:
-    if not vals:
-        return math.nan
-    vals = sorted(vals)
-    return vals[min(len(vals) - 1, int(q * len(vals)))]
+class Pacer:
+    """Wakes the loop at each deadline of a fixed ``period`` (s); records how well it kept them.
+
+    Sleeps until just before each deadline and spins the rest, because a plain sleep
+    overshoots by more than the jitter budget.  A period missed by more than a whole
+    period is counted and not caught up (no burst of periods after a stall).
+    """
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self.deadline = time.monotonic()
+        self.misses = 0
+        self.periods = array("d")   # s between the starts of consecutive periods; compact: 1 kHz for a whole session
+        self.lateness = array("d")  # s from each deadline to the period's start
+        self._last_start: float | None = None
+
+    def wait(self) -> float:
+        """Block until the next deadline; return the period's start (monotonic s)."""
+        self.deadline += self.period
+        sleep = self.deadline - time.monotonic() - SPIN_S
+        if sleep > 0:
+            time.sleep(sleep)
+        while time.monotonic() < self.deadline:
+            time.sleep(0)  # spin, but let Zenoh's callback threads have the GIL
+        t0 = time.monotonic()
+        late = t0 - self.deadline
+        if late > self.period:
+            self.misses += 1
+            self.deadline = t0  # do not try to catch up a burst of periods
+        self.lateness.append(late)
+        if self._last_start is not None:
+            self.periods.append(t0 - self._last_start)
+        self._last_start = t0
+        return t0
+
+
+class MotionLoop:
+    """One motion bridge's period: step the core, command the driver, publish; and change sides.
+
+    ``core`` guards and smooths; ``driver`` (started) moves the hand on ``side``;
+    ``new_driver(side)`` builds a driver (not started) at that side's resting point, for
+    a side change.  ``view`` is the task state the subscriber keeps; ``outboxes`` are the
+    command, actual and state publishers (anything with ``send(**fields)``);
+    ``publish_status(now)`` the node's health.  Zenoh's threads hand inputs to ``core``
+    under :attr:`lock`, stamping an accepted setpoint's arrival in ``arrival["new"]``;
+    the node's loop calls :meth:`tick` once per period.
+    """
+
+    def __init__(self, me: str, core: BridgeCore, driver: Driver, side: str, new_driver: Callable[[str], Driver],
+                 view: TaskView, outboxes: tuple[Any, Any, Any], publish_status: Callable[[float], None],
+                 actual_every: int, log: Any) -> None:
+        self.me, self.core, self.driver, self.side = me, core, driver, side
+        self._new_driver = new_driver
+        self.view = view
+        self.cmd_out, self.act_out, self.state_out = outboxes
+        self.publish_status = publish_status
+        self.actual_every = actual_every
+        self.log = log
+        self.lock = threading.Lock()
+        self.arrival: dict[str, float | None] = {"new": None}  # arrival (s) of an accepted setpoint no command has used yet
+        self.relocate_to: str | None = None  # the side being relocated to, while braking to rest
+        self.relocations = 0
+        self.n = 0
+        self.next_state = 0.0
+        self.tracking = array("d")    # m, |command - actual| each period
+        self.step_cost = array("d")   # s of loop work each period
+        self.sp_latency = array("d")  # s, setpoint arrival -> the command computed from it, published
+
+    @property
+    def relocating(self) -> bool:
+        """Whether a side change is pending (setpoints are dropped meanwhile)."""
+        return self.relocate_to is not None
+
+    def counters(self) -> dict[str, int]:
+        """The core's counters plus ``relocations``."""
+        return {**self.core.counters, "relocations": self.relocations}
+
+    def begin_side_change(self, new_side: str | None) -> bool:
+        """Start relocating when the task seats the agent on another side; True if this call started it.
+
+        Setpoints are dropped from then on, so the watchdog brings the hand to rest
+        within its limits before the driver is set up anew (:meth:`relocate_if_at_rest`).
+        """
+        if new_side is None or new_side == self.side or self.relocate_to is not None:
+            return False
+        self.relocate_to = new_side
+        return True
+
+    def relocate_if_at_rest(self, cmd: Command) -> bool:
+        """Finish a pending side change once ``cmd`` holds the hand at rest; True if it relocated.
+
+        At rest means a watchdog stop with v = a = 0 (within ``REST_EPS``).  The old
+        driver is stopped, a new one started on the new side, and the core re-seated at
+        the new driver's measured hand: the command stream restarts from rest there
+        (v = a = 0 on both sides of the relocation).
+        """
+        if (self.relocate_to is None or cmd.mode != Mode.WATCHDOG_STOP
+                or max(abs(x) for x in (*cmd.v, *cmd.a)) >= REST_EPS):
+            return False
+        self.side, self.relocate_to = self.relocate_to, None
+        self.driver.stop()
+        self.driver = self._new_driver(self.side)
+        self.driver.start()
+        self.core.reset(self.driver.actual())
+        self.relocations += 1
+        return True
+
+    def tick(self, now: float) -> Command:
+        """One control period starting at ``now`` (monotonic s); returns the command sent."""
+        with self.lock:
+            new_side = self.view.sides.get(self.me)
+            if self.begin_side_change(new_side):
+                self.log.info("side change to %s: stopping to relocate", new_side)
+            cmd = self.core.step(now)
+            if self.relocate_if_at_rest(cmd):
+                self.log.info("relocated to side %s", self.side)
+            arrived, self.arrival["new"] = self.arrival["new"], None
+        driver = self.driver
+        driver.command(cmd.p, cmd.v, cmd.a)
+        actual = driver.actual()
+        self.tracking.append(math.dist(cmd.p, actual))
+        self.cmd_out.send(p=list(cmd.p), vel=list(cmd.v), acc=list(cmd.a))
+        if arrived is not None:
+            self.sp_latency.append(time.monotonic() - arrived)
+        self.n += 1
+        if self.n % self.actual_every == 0:
+            self.act_out.send(p=list(actual), vel=list(cmd.v))
+        if now >= self.next_state:
+            self.next_state = now + STATE_PERIOD_S
+            self._publish_state(now, cmd)
+        self.step_cost.append(time.monotonic() - now)
+        return cmd
+
+    def _publish_state(self, now: float, cmd: Command) -> None:
+        sep = cmd.separation_m if math.isfinite(cmd.separation_m) else 1000.0
+        ko = self.driver.keep_out
+        self.state_out.send(mode=str(cmd.mode), separation_m=min(sep, 1000.0),
+                            s_p_m=min(cmd.s_p_m, 1000.0), v_scale=cmd.v_scale,
+                            counters=self.counters(), held=cmd.held,
+                            keep_out=None if ko is None else
+                            {"centre": [ko.cx, ko.cy], "radius": ko.radius, "tail": [ko.ux, ko.uy]})
+        self.publish_status(now)
+
+    def stats(self, pacer: Pacer, rate: float) -> dict[str, Any]:
+        """Timing and tracking figures of the session (ms, us, m); percentiles by numpy."""
+        n, period, periods, misses = self.n, 1.0 / rate, pacer.periods, pacer.misses
+        return {
+            "periods": n, "rate_hz": rate, "missed_deadlines": misses,
+            "missed_share": misses / n if n else math.nan,
+            "period_p50_ms": percentile(periods, 50) * 1e3, "period_p99_ms": percentile(periods, 99) * 1e3,
+            "period_max_ms": max(periods) * 1e3 if periods else math.nan,
+            "jitter_p99_ms": percentile([abs(p - period) for p in periods], 99) * 1e3,
+            "lateness_p99_ms": percentile(pacer.lateness, 99) * 1e3,
+            "loop_work_p50_us": percentile(self.step_cost, 50) * 1e6,
+            "loop_work_p99_us": percentile(self.step_cost, 99) * 1e6,
+            "setpoint_to_command_p50_ms": percentile(self.sp_latency, 50) * 1e3,
+            "setpoint_to_command_p99_ms": percentile(self.sp_latency, 99) * 1e3,
+            "tracking_error_p99_m": percentile(self.tracking, 99),
+            "tracking_error_max_m": max(self.tracking, default=math.nan),
+            "counters": self.counters(), "min_separation_m": self.core.stats["min_separation_m"],
+        }
 
 
 def run(args: argparse.Namespace) -> int:
-    from bridges.motion.bridge import BridgeCore
     from bridges.motion.config import MotionConfig
 
     setup_logging(args.verbose)
@@ -80,32 +241,35 @@ def run(args: argparse.Namespace) -> int:
     if args.rate is not None:  # the monitor's loop period is the bridge's
         cfg = dataclasses.replace(cfg, bridge=dataclasses.replace(cfg.bridge, rate_hz=args.rate),
                                   separation=dataclasses.replace(cfg.separation, loop_period_s=1.0 / args.rate))
-    bcfg = cfg.bridge
-    rate = bcfg.rate_hz
+    rate = cfg.bridge.rate_hz
     period = 1.0 / rate
     layout = load_task_config(args.layout).layout
     node = Node(args, "bridge", args.id)
     me, human, table = node.id, c.validate_id(args.actor, "actor"), args.table
-    lock = threading.Lock()
     view = TaskView()
 
+    def rest_start(side: str) -> Vec3:
+        return (*layout.side(side).rest_centre, 0.0)
+
+    def new_driver(side: str) -> Driver:
+        return make_driver(args.driver, side, rest_start(side), period)
+
     side = "A"
-    start = (*layout.side(side).rest_centre, 0.0)
-    core = BridgeCore(cfg.limits, cfg.separation, bcfg, start)
-    driver = make_driver(args.driver, side, start, period)
+    core = BridgeCore(cfg.limits, cfg.separation, cfg.bridge, rest_start(side))
+    driver = new_driver(side)
     driver.start()
-    relocations = 0
-    relocate_to: str | None = None
+    outboxes = (node.outbox(c.Kind.BRIDGE_COMMAND, c.bridge_command_key(table, me)),
+                node.outbox(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me)),
+                node.outbox(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me)))
+    loop = MotionLoop(me, core, driver, side, new_driver, view, outboxes, node.publish_status,
+                      args.actual_every, node.log)
+    lock, arrival = loop.lock, loop.arrival
 
-    def counters() -> dict[str, int]:
-        return {**core.counters, "relocations": relocations}
-
-    arrival = {"new": None}  # arrival time of an accepted setpoint no command has used yet
-
+    # The subscribers only hand the decoded messages over, under the loop's lock.
     def on_setpoint(key: str, msg: dict[str, Any]) -> None:
         now = time.monotonic()
         with lock:
-            if relocate_to is not None:
+            if loop.relocating:
                 return  # braking to rest before the robot changes sides: no new targets
             if core.offer_setpoint(now, msg["p"], msg["vel"]) and arrival["new"] is None:
                 arrival["new"] = now
@@ -121,18 +285,7 @@ def run(args: argparse.Namespace) -> int:
     node.subscribe(c.Kind.AGENT_SETPOINT, c.agent_setpoint_key(table, me), on_setpoint)
     node.subscribe(c.Kind.TRACKER_HAND, c.tracker_hand_key(table, human), on_human)
     node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state)
-    cmd_out = node.outbox(c.Kind.BRIDGE_COMMAND, c.bridge_command_key(table, me))
-    act_out = node.outbox(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me))
-    state_out = node.outbox(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me))
 
-    periods = array("d")  # compact: 1 kHz for a whole session
-    lateness = array("d")
-    tracking = array("d")
-    step_cost = array("d")
-    sp_latency = array("d")  # setpoint arrival -> the command computed from it, published
-    misses = 0
-    n = 0
-    next_state = 0.0
     gc.freeze()  # what exists now is never collected: shorter pauses in the loop
     sys.setswitchinterval(0.0002)  # hand the GIL over quickly between loop and callbacks
     if not args.no_realtime:
@@ -142,83 +295,14 @@ def run(args: argparse.Namespace) -> int:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
         except (PermissionError, OSError, AttributeError) as e:
             node.log.warning("no real-time priority (%s): expect more missed deadlines", e)
-    deadline = time.monotonic()
-    last_start = None
+    pacer = Pacer(period)
     node.log.info("motion bridge for %s: driver %s at %.0f Hz", me, args.driver, rate)
     try:
         while not node.stopping.is_set():
-            deadline += period
-            sleep = deadline - time.monotonic() - SPIN_S
-            if sleep > 0:
-                time.sleep(sleep)
-            while time.monotonic() < deadline:
-                time.sleep(0)  # spin, but let Zenoh's callback threads have the GIL
-            t0 = time.monotonic()
-            late = t0 - deadline
-            if late > period:
-                misses += 1
-                deadline = t0  # do not try to catch up a burst of periods
-            lateness.append(late)
-            if last_start is not None:
-                periods.append(t0 - last_start)
-            last_start = t0
-            with lock:
-                new_side = view.sides.get(me)
-                if new_side is not None and new_side != side and relocate_to is None:
-                    # A new block: the robot goes to the other side.  Setpoints are
-                    # dropped, so the watchdog brings the hand to rest within its limits;
-                    # then the driver is set up anew there and the command stream restarts
-                    # from rest (v = a = 0 on both sides of the relocation).
-                    relocate_to = new_side
-                    node.log.info("side change to %s: stopping to relocate", new_side)
-                cmd = core.step(t0)
-                if (relocate_to is not None and cmd.mode == "watchdog_stop"
-                        and max(abs(x) for x in (*cmd.v, *cmd.a)) < 1e-9):
-                    side, relocate_to = relocate_to, None
-                    start = (*layout.side(side).rest_centre, 0.0)
-                    driver.stop()
-                    driver = make_driver(args.driver, side, start, period)
-                    driver.start()
-                    core.reset(driver.actual())
-                    relocations += 1
-                    node.log.info("relocated to side %s", side)
-                arrived, arrival["new"] = arrival["new"], None
-            driver.command(cmd.p, cmd.v, cmd.a)
-            actual = driver.actual()
-            tracking.append(math.dist(cmd.p, actual))
-            cmd_out.send(p=list(cmd.p), vel=list(cmd.v), acc=list(cmd.a))
-            if arrived is not None:
-                sp_latency.append(time.monotonic() - arrived)
-            n += 1
-            if n % args.actual_every == 0:
-                act_out.send(p=list(actual), vel=list(cmd.v))
-            if t0 >= next_state:
-                next_state = t0 + STATE_PERIOD_S
-                sep = cmd.separation_m if math.isfinite(cmd.separation_m) else 1000.0
-                ko = driver.keep_out
-                state_out.send(mode=str(cmd.mode), separation_m=min(sep, 1000.0),
-                               s_p_m=min(cmd.s_p_m, 1000.0), v_scale=cmd.v_scale,
-                               counters=counters(), held=cmd.held,
-                               keep_out=None if ko is None else
-                               {"centre": [ko.cx, ko.cy], "radius": ko.radius, "tail": [ko.ux, ko.uy]})
-                node.publish_status(t0)
-            step_cost.append(time.monotonic() - t0)
+            loop.tick(pacer.wait())
         return 0
     finally:
-        driver.stop()
+        loop.driver.stop()
         if args.stats is not None:
-            stats = {
-                "periods": n, "rate_hz": rate, "missed_deadlines": misses,
-                "missed_share": misses / n if n else math.nan,
-                "period_p50_ms": _pct(periods, 0.5) * 1e3, "period_p99_ms": _pct(periods, 0.99) * 1e3,
-                "period_max_ms": max(periods) * 1e3 if periods else math.nan,
-                "jitter_p99_ms": _pct([abs(p - period) for p in periods], 0.99) * 1e3,
-                "lateness_p99_ms": _pct(lateness, 0.99) * 1e3,
-                "loop_work_p50_us": _pct(step_cost, 0.5) * 1e6, "loop_work_p99_us": _pct(step_cost, 0.99) * 1e6,
-                "setpoint_to_command_p50_ms": _pct(sp_latency, 0.5) * 1e3,
-                "setpoint_to_command_p99_ms": _pct(sp_latency, 0.99) * 1e3,
-                "tracking_error_p99_m": _pct(tracking, 0.99), "tracking_error_max_m": max(tracking, default=math.nan),
-                "counters": counters(), "min_separation_m": core.stats["min_separation_m"],
-            }
-            args.stats.write_text(json.dumps(stats))
+            args.stats.write_text(json.dumps(loop.stats(pacer, rate)))
         node.close()

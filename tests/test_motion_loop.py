@@ -1,0 +1,136 @@
+"""The motion node's period (MotionLoop): commands, publishing and the side change, with fake I/O."""
+
+import math
+from types import SimpleNamespace
+
+import pytest
+
+from bridges.motion.bridge import BridgeConfig, BridgeCore, Command, Mode
+from bridges.motion.limits import MotionLimits
+from bridges.motion.node import MotionLoop
+from bridges.motion.separation import SeparationConfig
+
+REST = {"A": (0.3, 0.15, 0.0), "B": (0.3, 0.686, 0.0)}
+T0 = 1000.0
+Z = (0.0, 0.0, 0.0)
+
+
+class FakeDriver:
+    """Follows its command exactly, and records its life."""
+
+    def __init__(self, side: str) -> None:
+        self.side, self.p, self.keep_out = side, REST[side], None
+        self.started = self.stopped = False
+        self.commands: list[tuple] = []
+
+    def start(self) -> None:
+        self.started = True
+
+    def stop(self) -> None:
+        self.stopped = True
+
+    def command(self, p, v, a) -> None:
+        assert self.started and not self.stopped, "commanded while not running"
+        self.commands.append(tuple(p))
+        self.p = tuple(p)
+
+    def actual(self):
+        return self.p
+
+
+class Outbox:
+    def __init__(self) -> None:
+        self.sent: list[dict] = []
+
+    def send(self, **fields) -> None:
+        self.sent.append(fields)
+
+
+class Log:
+    def info(self, *a) -> None:
+        pass
+
+
+def _loop(cfg: BridgeConfig | None = None) -> tuple[MotionLoop, list[FakeDriver]]:
+    cfg = cfg or BridgeConfig(require_human=False)
+    core = BridgeCore(MotionLimits(), SeparationConfig(loop_period_s=cfg.dt), cfg, REST["A"])
+    made: list[FakeDriver] = []
+
+    def new_driver(side: str) -> FakeDriver:
+        made.append(FakeDriver(side))
+        return made[-1]
+
+    first = new_driver("A")
+    first.start()
+    view = SimpleNamespace(sides={})
+    loop = MotionLoop("papac", core, first, "A", new_driver, view, (Outbox(), Outbox(), Outbox()),
+                      lambda now: None, 4, Log())
+    return loop, made
+
+
+def _cmd(mode: Mode, v=Z, a=Z) -> Command:
+    return Command((0.3, 0.3, 0.1), v, a, mode, 0.0, math.inf, math.inf, True, "test")
+
+
+def test_relocation_waits_for_a_pending_side_change_and_for_rest():
+    loop, made = _loop()
+    at_rest = _cmd(Mode.WATCHDOG_STOP)
+    assert not loop.relocate_if_at_rest(at_rest), "relocated with no side change pending"
+    assert not loop.begin_side_change(None) and not loop.begin_side_change("A"), "no change: same side"
+    assert loop.begin_side_change("B") and loop.relocating
+    assert not loop.begin_side_change("B"), "a pending change is not started twice"
+    for cmd in (_cmd(Mode.WATCHDOG_STOP, v=(0.0, 1e-6, 0.0)),       # still moving
+                _cmd(Mode.WATCHDOG_STOP, a=(0.0, 0.0, -1e-6)),      # still decelerating
+                _cmd(Mode.PROTECTIVE_STOP), _cmd(Mode.TRACKING)):   # not the watchdog's rest
+        assert not loop.relocate_if_at_rest(cmd), cmd
+    assert loop.driver is made[0] and loop.side == "A" and loop.relocations == 0
+    assert loop.relocate_if_at_rest(at_rest)
+    old, new = made
+    assert old.stopped and new.side == "B" and new.started and not new.stopped
+    assert loop.driver is new and loop.side == "B" and not loop.relocating and loop.relocations == 1
+    assert loop.counters()["relocations"] == 1
+    # The core is re-seated at the new driver's hand, at rest, waiting for a setpoint.
+    last = loop.core.last_command
+    assert last.p == REST["B"] and last.v == Z and last.mode is Mode.WATCHDOG_STOP
+    assert loop.core.setpoint is None
+    assert not loop.relocate_if_at_rest(at_rest), "relocated twice"
+
+
+def test_a_side_change_in_the_task_brakes_then_relocates_within_ticks():
+    loop, made = _loop()
+    now = T0
+    # Track a setpoint away from the start so that the hand is moving when the side changes.
+    for k in range(300):
+        with loop.lock:
+            loop.core.offer_setpoint(now, (0.3 + 0.001 * k, 0.15, 0.05), (1.0, 0.0, 0.0))
+        cmd = loop.tick(now)
+        now += loop.core.dt
+    assert cmd.mode is Mode.TRACKING and max(abs(x) for x in cmd.v) > 0.1
+    loop.view.sides["papac"] = "B"
+    ticks = 0
+    while loop.relocations == 0:
+        cmd = loop.tick(now)
+        now += loop.core.dt
+        ticks += 1
+        assert loop.relocating or loop.relocations == 1
+        assert ticks < 1000, "never relocated"
+    # The watchdog first had to notice the missing setpoints, then brake to rest.
+    assert ticks > int(loop.core.config.setpoint_timeout_s / loop.core.dt)
+    assert made[0].stopped and loop.driver is made[1] and loop.side == "B"
+    cmd = loop.tick(now)
+    assert cmd.p == pytest.approx(REST["B"]) and cmd.v == Z
+    assert made[1].commands[-1] == pytest.approx(REST["B"])
+    assert loop.tick(now + loop.core.dt) and loop.relocations == 1, "relocated again on the same side"
+
+
+def test_tick_publishes_command_actual_and_state():
+    loop, _ = _loop()
+    cmd_out, act_out, state_out = loop.cmd_out, loop.act_out, loop.state_out
+    now = T0
+    for _ in range(8):
+        loop.tick(now)
+        now += loop.core.dt
+    assert len(cmd_out.sent) == 8 and len(act_out.sent) == 2      # actual every 4th period
+    assert len(state_out.sent) == 1                                 # 50 Hz: once in 8 ms
+    assert state_out.sent[0]["counters"]["relocations"] == 0
+    assert len(loop.tracking) == len(loop.step_cost) == 8
