@@ -85,7 +85,7 @@ def bench_loop(seconds: float = 30.0, driver: str = "sim-arm") -> dict[str, obje
     import tempfile
     from pathlib import Path
 
-    from bridges.motion.bridge import measure_step_cost
+    from bridges.motion.bench import measure_step_cost
 
     run = Path(tempfile.mkdtemp(prefix="papac-bench-loop-"))
     demo = subprocess.Popen([sys.executable, "-m", "papac_net.cli", "demo", "--driver", driver, "--trials", "1000",
