@@ -8,18 +8,14 @@
 
 from __future__ import annotations
 
-import math
 import statistics
 import time
+
+import numpy as np
 
 from papac_net.model import Disc, HandAgent, ModelParams, Perception, Seat
 from papac_net.sim import run_sim
 from papac_net.task import load_task_config
-
-
-def _percentile(sorted_vals: list[float], q: float) -> float:
-    i = min(len(sorted_vals) - 1, max(0, int(math.ceil(q * len(sorted_vals))) - 1))
-    return sorted_vals[i]
 
 
 class _Noop:
@@ -51,7 +47,7 @@ def bench_step(batches: int = 2000, batch: int = 100) -> dict[str, object]:
     base = sorted(_time_batches(_Noop().step, per, batches, batch))
     med, base_med = statistics.median(steps), statistics.median(base)
     return {"bench": "step", "unit": "us", "calls": batches * batch,
-            "median_us": round(med, 3), "p99_us": round(_percentile(steps, 0.99), 3),
+            "median_us": round(med, 3), "p99_us": round(float(np.percentile(steps, 99)), 3),
             "max_batch_us": round(steps[-1], 3),
             "baseline_noop_median_us": round(base_med, 4), "ratio_to_noop": round(med / base_med, 1),
             "goal_median_us": 10.0}
@@ -73,35 +69,3 @@ def bench_sim(trials: int | None = None, seed: int = 0) -> dict[str, object]:
             "agent_step_median_us": step["median_us"],
             "ratio_loop_to_agent_step": round(per_loop / float(step["median_us"]), 2),  # type: ignore[arg-type]
             "goal_x_real_time": 100.0}
-
-
-def bench_loop(seconds: float = 30.0, driver: str = "sim-arm") -> dict[str, object]:
-    """The motion bridge's 1 kHz loop while the whole demo runs (``--driver``), ``seconds``
-    long; plus the cost of one bridge-core step (ruckig + separation) in this process."""
-    import json
-    import signal
-    import subprocess
-    import sys
-    import tempfile
-    from pathlib import Path
-
-    from bridges.motion.bench import measure_step_cost
-
-    run = Path(tempfile.mkdtemp(prefix="papac-bench-loop-"))
-    demo = subprocess.Popen([sys.executable, "-m", "papac_net.cli", "demo", "--driver", driver, "--trials", "1000",
-                             "--out", str(run)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 60
-        while not (run / "pids.json").exists() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        time.sleep(seconds + 3.0)  # ~3 s of start-up (imports, discovery) are not the loop's
-    finally:
-        demo.send_signal(signal.SIGINT)
-        demo.wait(60)
-    stats = json.loads((run / "bridge-stats.json").read_text())
-    core = measure_step_cost()
-    return {"bench": "loop", "driver": driver, "seconds": seconds, **{k: stats[k] for k in (
-        "periods", "rate_hz", "period_p50_ms", "period_p99_ms", "period_max_ms", "jitter_p99_ms",
-        "lateness_p99_ms", "missed_share", "loop_work_p50_us", "loop_work_p99_us",
-        "setpoint_to_command_p50_ms", "setpoint_to_command_p99_ms", "tracking_error_p99_m")},
-        "core_step": core, "goal": {"jitter_p99_ms": 0.25, "missed_share": 0.001}}

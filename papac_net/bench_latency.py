@@ -23,6 +23,8 @@ import sys
 import threading
 import time
 
+import numpy as np
+
 from papac_net.wire import contract as c
 from papac_net.wire.codec import Outbox, decode
 from papac_net.wire.session import open_session
@@ -34,13 +36,8 @@ def _free(kind: int) -> int:
         return s.getsockname()[1]
 
 
-def _pct(vals: list[float], q: float) -> float:
-    vals = sorted(vals)
-    return vals[min(len(vals) - 1, int(q * len(vals)))]
-
-
 def _figures(ms: list[float]) -> dict[str, float]:
-    return {"p50_ms": round(statistics.median(ms), 4), "p99_ms": round(_pct(ms, 0.99), 4),
+    return {"p50_ms": round(statistics.median(ms), 4), "p99_ms": round(float(np.percentile(ms, 99)), 4),
             "max_ms": round(max(ms), 4), "n": len(ms)}
 
 

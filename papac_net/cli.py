@@ -9,6 +9,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from papac_net import plugins
 from papac_net.config import ConfigError, load_toml
 
 
@@ -91,7 +92,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "step":
         out = bench.bench_step()
     elif args.what == "loop":
-        out = bench.bench_loop(seconds=args.seconds, driver=args.driver)
+        out = plugins.load("papac.benches", "loop")(seconds=args.seconds, driver=args.driver)
     elif args.what == "latency":
         from papac_net.bench_latency import bench_latency
         out = bench_latency(samples=args.samples)
@@ -139,16 +140,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("params", help="print docs/parameters.md, generated from the code")
     p.set_defaults(fn=cmd_params)
 
-    from papac_net.nodes import agent_node, task_node
     from papac_net import demo
-    from bridges.tracker import node as tracker_node
-    from bridges.motion import node as motion_node
-    for name, mod, text in (("task", task_node, "the task peer (the table)"),
-                            ("agent", agent_node, "PAPAc as a Zenoh peer"),
-                            ("tracker-bridge", tracker_node, "publish a tracker source's hand samples"),
-                            ("motion-bridge", motion_node, "setpoints to jerk-limited, guarded driver commands"),
-                            ("demo", demo, "the whole loop, each node its own process")):
-        p = sub.add_parser(name, help=text, description=(mod.__doc__ or "").strip().splitlines()[0])
+    from papac_net.nodes import agent_node, task_node
+    commands = [("task", task_node), ("agent", agent_node), ("demo", demo)]
+    # The bridges (and a lab's own packages) are plug-ins: papac_net never imports them.
+    commands += [(name, plugins.load("papac.commands", name)) for name in plugins.names("papac.commands")]
+    for name, mod in commands:
+        first = (mod.__doc__ or "").strip().splitlines()[0]
+        p = sub.add_parser(name, help=first.split(": ", 1)[-1].rstrip("."), description=first)
         mod.add_args(p)
         p.set_defaults(fn=mod.run)
     return ap

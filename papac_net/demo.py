@@ -25,6 +25,7 @@ from pathlib import Path
 from papac_net.model import SubMovement
 from papac_net.sim import AGENT, SimResult, summarise
 from papac_net.nodes.task_node import record_from_json
+from papac_net.plugins import load
 
 AGENT_ID, HUMAN_ID = AGENT, "human"
 
@@ -118,52 +119,6 @@ def build_children(args: argparse.Namespace, run_dir: Path, port: int) -> list[C
     return [Child(name, papac_argv(*argv), run_dir / f"{name}.log") for name, argv in nodes]
 
 
-class CommandWatch:
-    """The independent checker on the published command stream, in the demo's process."""
-
-    def __init__(self, args: argparse.Namespace, port: int) -> None:
-        from bridges.motion.checker import StreamChecker
-        from bridges.motion.config import MotionConfig
-        from papac_net.config import load_toml
-        from papac_net.wire import contract as c
-        from papac_net.wire.codec import decode
-        from papac_net.wire.session import open_session
-        import threading
-
-        mc = load_toml(MotionConfig, args.motion_config)
-        lim, sep = mc.limits, mc.separation
-        self.checker = StreamChecker(
-            dt=1.0 / mc.bridge.rate_hz, v_max=lim.max_velocity,
-            a_max=tuple(max(a, b) for a, b in zip(lim.max_acceleration, lim.brake_acceleration)),
-            j_max=tuple(max(a, b) for a, b in zip(lim.max_jerk, lim.brake_jerk)),
-            min_separation=sep.intrusion_distance_m + sep.human_uncertainty_m + sep.robot_uncertainty_m)
-        self.lock = threading.Lock()
-        self.session = open_session(connect=[f"tcp/127.0.0.1:{port}"], listen=["tcp/127.0.0.1:0"])
-
-        def on_cmd(sample) -> None:
-            try:
-                m = decode(c.Kind.BRIDGE_COMMAND, sample.payload.to_bytes())
-            except Exception:
-                return
-            with self.lock:
-                self.checker.command(m.seq, m.p, m.vel, m.acc)
-
-        def on_human(sample) -> None:
-            try:
-                m = decode(c.Kind.TRACKER_HAND, sample.payload.to_bytes())
-            except Exception:
-                return
-            with self.lock:
-                self.checker.human(m.p)
-        self.subs = [self.session.declare_subscriber(c.bridge_command_key(args.table, AGENT_ID), on_cmd),
-                     self.session.declare_subscriber(c.tracker_hand_key(args.table, HUMAN_ID), on_human)]
-
-    def close(self) -> None:
-        for s in self.subs:
-            s.undeclare()
-        self.session.close()
-
-
 def run(args: argparse.Namespace) -> int:
     from papac_net.report import results_table
     from papac_net.task import load_task_config
@@ -202,7 +157,8 @@ def run(args: argparse.Namespace) -> int:
             ch.start()
         write_pids()
         if args.driver != "none":
-            watch = CommandWatch(args, port)
+            watch_mod = load("papac.watches", "motion")
+            watch = watch_mod.CommandWatch(args.table, args.motion_config, port, AGENT_ID, HUMAN_ID)
         while not interrupted:
             time.sleep(0.2)
             n = len(read_records(run_dir / "trials.jsonl"))
@@ -247,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
     summary = summarise(res)
     summary["restarts"] = {ch.name: ch.restarts for ch in children}
     if watch is not None:
-        summary.update(bridge_summary(run_dir, watch))
+        summary.update(watch_mod.bridge_summary(run_dir, watch))
     print(results_table(summary))
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
@@ -256,25 +212,6 @@ def run(args: argparse.Namespace) -> int:
     if failed:
         return 1
     return 0 if summary["trials_completed"] == total else 1
-
-
-def bridge_summary(run_dir: Path, watch: "CommandWatch") -> dict[str, object]:
-    """The motion-bridge figures of the JSON summary."""
-    ck = watch.checker
-    out: dict[str, object] = {
-        "min_separation_m": ck.min_separation_seen if math.isfinite(ck.min_separation_seen) else None,
-        "limit_violations": ck.limit_violations, "separation_violations": ck.separation_violations,
-        "commands_checked": ck.samples, "worst_limit_ratio": {k: round(v, 4) for k, v in ck.worst.items()},
-    }
-    stats_path = run_dir / "bridge-stats.json"
-    stats = json.loads(stats_path.read_text()) if stats_path.exists() else {}
-    counters = stats.get("counters", {})
-    out["protective_stops"] = counters.get("protective_stops")
-    out["watchdog_stops"] = counters.get("watchdog_stops")
-    out["tracking_error_p99_m"] = stats.get("tracking_error_p99_m")
-    out["bridge_loop"] = {k: stats.get(k) for k in ("period_p50_ms", "period_p99_ms", "period_max_ms",
-                                                    "jitter_p99_ms", "missed_share")}
-    return out
 
 
 def add_args(p: argparse.ArgumentParser) -> None:

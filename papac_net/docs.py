@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from papac_net import plugins
 from papac_net.config import markdown_table
 from papac_net.model import ModelParams
 from papac_net.task import TaskConfig
@@ -30,12 +31,6 @@ Warren's form with a hand-scale value.
 """
 
 
-def _motion_config():
-    # bridges/ depends on papac_net, not the other way round: imported only to document it.
-    from bridges.motion.config import MotionConfig
-    return MotionConfig()
-
-
 def parameters_markdown() -> str:
     """The full text of docs/parameters.md."""
     mp = ModelParams()
@@ -47,8 +42,9 @@ def parameters_markdown() -> str:
              "Same keys as PAPAc; the defaults differ where shown (delay, noise, speed, pass clusters).",
              "", _HEAD, *markdown_table(mp.human, "human"),
              "", "## Layout and protocol (layout file)", _HEAD, *markdown_table(TaskConfig(), ""),
-             "", "## Motion bridge (`papac motion-bridge --config FILE`, example: deploy/motion.toml)",
-             "The monitor's `separation.loop_period_s` must equal `1 / bridge.rate_hz` (the bridge sets both"
-             " from `--rate`). docs/safety.md explains each term.", "",
-             _HEAD, *markdown_table(_motion_config(), ""), ""]
+             ""]
+    # Plug-ins document their own parameters (papac_net never imports bridges/).
+    for name in plugins.names("papac.parameters"):
+        heading, params = plugins.load("papac.parameters", name)()
+        parts += [f"## {heading}", _HEAD, *markdown_table(params, ""), ""]
     return "\n".join(parts)

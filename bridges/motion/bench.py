@@ -41,6 +41,38 @@ def _summary_us(ns: Sequence[int]) -> dict[str, float]:
             "max_us": max(ns) / 1000.0}
 
 
+# --------------------------------------------------------------------- the whole loop
+
+
+def bench_loop(seconds: float = 30.0, driver: str = "sim-arm") -> dict[str, object]:
+    """The motion bridge's 1 kHz loop while the whole demo runs (``--driver``), ``seconds``
+    long; plus the cost of one bridge-core step (ruckig + separation) in this process."""
+    import signal
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory(prefix="papac-bench-loop-") as tmp:
+        run = Path(tmp)
+        demo = subprocess.Popen([sys.executable, "-m", "papac_net.cli", "demo", "--driver", driver, "--trials",
+                                 "1000", "--out", str(run)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            deadline = time.monotonic() + 60
+            while not (run / "pids.json").exists() and time.monotonic() < deadline:
+                time.sleep(0.2)
+            time.sleep(seconds + 3.0)  # ~3 s of start-up (imports, discovery) are not the loop's
+        finally:
+            demo.send_signal(signal.SIGINT)
+            demo.wait(60)
+        stats = json.loads((run / "bridge-stats.json").read_text())
+    core = measure_step_cost()
+    return {"bench": "loop", "driver": driver, "seconds": seconds, **{k: stats[k] for k in (
+        "periods", "rate_hz", "period_p50_ms", "period_p99_ms", "period_max_ms", "jitter_p99_ms",
+        "lateness_p99_ms", "missed_share", "loop_work_p50_us", "loop_work_p99_us",
+        "setpoint_to_command_p50_ms", "setpoint_to_command_p99_ms", "tracking_error_p99_m")},
+        "core_step": core, "goal": {"jitter_p99_ms": 0.25, "missed_share": 0.001}}
+
+
 # --------------------------------------------------------------------- the bridge core
 
 

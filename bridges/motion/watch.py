@@ -1,0 +1,80 @@
+"""The demo's independent watch on a motion bridge: every published command checked
+against the limits (:class:`bridges.motion.checker.StreamChecker`) from another process
+than the bridge's, and the bridge's figures for the demo's JSON summary.
+
+Registered as the ``papac.watches`` plug-in ``motion`` (papac_net never imports bridges/).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from pathlib import Path
+
+from bridges.motion.checker import StreamChecker
+from bridges.motion.config import MotionConfig
+from papac_net.config import load_toml
+from papac_net.wire import contract as c
+from papac_net.wire.codec import WireError, decode
+from papac_net.wire.session import open_session
+
+
+class CommandWatch:
+    """The independent checker on the published command stream of the bridge for ``agent``
+    (limits, and separation from ``human``'s tracked hand), in the demo's process."""
+
+    def __init__(self, table: str, config_path: Path | None, port: int, agent: str = "papac",
+                 human: str = "human") -> None:
+        mc = load_toml(MotionConfig, config_path)
+        lim, sep = mc.limits, mc.separation
+        self.checker = StreamChecker(
+            dt=1.0 / mc.bridge.rate_hz, v_max=lim.max_velocity,
+            a_max=tuple(max(a, b) for a, b in zip(lim.max_acceleration, lim.brake_acceleration)),
+            j_max=tuple(max(a, b) for a, b in zip(lim.max_jerk, lim.brake_jerk)),
+            min_separation=sep.intrusion_distance_m + sep.human_uncertainty_m + sep.robot_uncertainty_m)
+        self.lock = threading.Lock()
+        self.session = open_session(connect=[f"tcp/127.0.0.1:{port}"], listen=["tcp/127.0.0.1:0"])
+
+        def on_cmd(sample) -> None:
+            try:
+                m = decode(c.Kind.BRIDGE_COMMAND, sample.payload.to_bytes())
+            except WireError:
+                return
+            with self.lock:
+                self.checker.command(m.seq, m.p, m.vel, m.acc)
+
+        def on_human(sample) -> None:
+            try:
+                m = decode(c.Kind.TRACKER_HAND, sample.payload.to_bytes())
+            except WireError:
+                return
+            with self.lock:
+                self.checker.human(m.p)
+        self.subs = [self.session.declare_subscriber(c.bridge_command_key(table, agent), on_cmd),
+                     self.session.declare_subscriber(c.tracker_hand_key(table, human), on_human)]
+
+    def close(self) -> None:
+        for s in self.subs:
+            s.undeclare()
+        self.session.close()
+
+
+
+def bridge_summary(run_dir: Path, watch: "CommandWatch") -> dict[str, object]:
+    """The motion-bridge figures of the JSON summary."""
+    ck = watch.checker
+    out: dict[str, object] = {
+        "min_separation_m": ck.min_separation_seen if math.isfinite(ck.min_separation_seen) else None,
+        "limit_violations": ck.limit_violations, "separation_violations": ck.separation_violations,
+        "commands_checked": ck.samples, "worst_limit_ratio": {k: round(v, 4) for k, v in ck.worst.items()},
+    }
+    stats_path = run_dir / "bridge-stats.json"
+    stats = json.loads(stats_path.read_text()) if stats_path.exists() else {}
+    counters = stats.get("counters", {})
+    out["protective_stops"] = counters.get("protective_stops")
+    out["watchdog_stops"] = counters.get("watchdog_stops")
+    out["tracking_error_p99_m"] = stats.get("tracking_error_p99_m")
+    out["bridge_loop"] = {k: stats.get(k) for k in ("period_p50_ms", "period_p99_ms", "period_max_ms",
+                                                    "jitter_p99_ms", "missed_share")}
+    return out
