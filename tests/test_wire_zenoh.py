@@ -9,13 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import queue
 import signal
-import socket
 import subprocess
 import sys
 import textwrap
-import threading
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -23,101 +20,13 @@ from typing import Any, Callable
 import pytest
 import zenoh
 
+from netutil import endpoint, free_tcp_port, wait_for
 from papac_net.wire import codec
 from papac_net.wire import contract as c
 from papac_net.wire import session as ws
 from papac_net.wire.codec import Inbox, Outbox, decode, encode
 
 TABLE = "ztest"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def endpoint(port: int) -> str:
-    return f"tcp/127.0.0.1:{port}"
-
-
-def wait_until(pred: Callable[[], Any], timeout: float, step: float = 0.02) -> Any:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = pred()
-        if value:
-            return value
-        time.sleep(step)
-    return pred()
-
-
-@pytest.fixture
-def sessions():
-    """open(...) -> session, closed at teardown (an unclosed session can hang exit)."""
-    opened: list[zenoh.Session] = []
-
-    def open_(**kw: Any) -> zenoh.Session:
-        s = ws.open_session(**kw)
-        opened.append(s)
-        return s
-    yield open_
-    for s in opened:
-        if not s.is_closed():
-            s.close()
-
-
-class Child:
-    """A ``sys.executable -c`` process whose stdout lines are read on a thread."""
-
-    def __init__(self, code: str) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(code)], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        self.lines: queue.Queue[str] = queue.Queue()
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self) -> None:
-        for line in self.proc.stdout:  # type: ignore[union-attr]
-            self.lines.put(line.strip())
-
-    def expect(self, prefix: str, timeout: float) -> str:
-        deadline = time.monotonic() + timeout
-        while True:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                err = self.proc.stderr.read() if self.proc.poll() is not None else ""  # type: ignore[union-attr]
-                raise AssertionError(f"child never printed {prefix!r}; stderr: {err[-2000:]}")
-            try:
-                line = self.lines.get(timeout=left)
-            except queue.Empty:
-                continue
-            if line.startswith(prefix):
-                return line
-
-    def kill(self, sig: int = signal.SIGKILL) -> None:
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-
-    def close(self) -> None:
-        self.kill()
-        self.proc.wait(5)
-        for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
-            if f is not None:
-                f.close()
-
-
-@pytest.fixture
-def children():
-    made: list[Child] = []
-
-    def spawn(code: str) -> Child:
-        ch = Child(code)
-        made.append(ch)
-        return ch
-    yield spawn
-    for ch in made:
-        if ch.proc.poll() is None:
-            ch.kill(signal.SIGCONT)  # in case a test left it stopped
-        ch.close()
 
 
 # ---------------------------------------------------------------------------
@@ -183,7 +92,7 @@ def _cli(args: list[str]) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=20)
 
 
-def test_cli_errors_are_one_line_not_tracebacks(tmp_path):
+def test_cli_errors_are_one_line_not_tracebacks(tmp_path, watch):
     bad = tmp_path / "bad.json5"
     bad.write_text("{ mode: 'peer', scouting: { multicast: { enabled: tru } }")
     mc = tmp_path / "mc.json5"
@@ -193,12 +102,14 @@ def test_cli_errors_are_one_line_not_tracebacks(tmp_path):
                          [["--zenoh-config", str(mc)], "scouting/multicast/enabled"],
                          [["--connect", "garbage"], "Endpoints must be of the form"]):
         r = _cli(args)
+        watch.add_text(f"cli {args}", r.stdout + r.stderr)
         assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
         assert needle in r.stderr and r.stderr.startswith("error: "), r.stderr
     r = _cli(["--table", "a/b"])
     assert r.returncode == 2 and "Traceback" not in r.stderr and "table must match" in r.stderr
-    port = free_port()
+    port = free_tcp_port()
     r = _cli(["--listen", endpoint(port), "--table", "t1"])
+    watch.add_text("cli --listen", r.stdout + r.stderr)
     assert r.returncode == 0 and "opened" in r.stdout, r.stderr
 
 
@@ -213,7 +124,7 @@ def test_add_zenoh_args_defaults():
 
 
 def test_port_in_use_is_a_clear_error(sessions):
-    port = free_port()
+    port = free_tcp_port()
     sessions(listen=[endpoint(port)], connect=[])
     with pytest.raises(ws.ZenohConfigError, match="Address already in use"):
         ws.open_session(listen=[endpoint(port)], connect=[])
@@ -239,10 +150,10 @@ def _udp_inodes_of_this_process() -> set[str]:
 @pytest.mark.skipif(not os.path.exists("/proc/net/udp"), reason="needs Linux /proc")
 def test_sessions_open_no_udp_socket(sessions):
     before = _udp_inodes_of_this_process()
-    port = free_port()
+    port = free_tcp_port()
     a = sessions(listen=[endpoint(port)], connect=[])
     b = sessions(connect=[endpoint(port)])
-    assert wait_until(lambda: b.info.peers_zid(), 2)
+    assert wait_for(lambda: b.info.peers_zid(), 2)
     time.sleep(0.3)  # let any scouting task start, were there one
     assert _udp_inodes_of_this_process() - before == set()
     for s in (a, b):
@@ -255,10 +166,10 @@ def test_sessions_open_no_udp_socket(sessions):
 
 
 def _pair(sessions) -> tuple[zenoh.Session, zenoh.Session]:
-    port = free_port()
+    port = free_tcp_port()
     task = sessions(listen=[endpoint(port)], connect=[])
     other = sessions(connect=[endpoint(port)])
-    assert wait_until(lambda: other.info.peers_zid(), 3), "no connection"
+    assert wait_for(lambda: other.info.peers_zid(), 3), "no connection"
     return task, other
 
 
@@ -267,7 +178,7 @@ def _publish_until(put: Callable[[], None], done: Callable[[], Any], timeout: fl
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         put()
-        value = wait_until(done, 0.05, 0.005)
+        value = wait_for(done, 0.05, 0.005)
         if value:
             return value
     return done()
@@ -286,7 +197,7 @@ def test_pubsub_of_a_tracker_sample(sessions):
     key_got, msg = got[0]
     assert key_got == key and msg["p"] == [0.1, 0.2, 0.3] and msg["v"] == 1
     pub.put(b"garbage")  # a bad payload is counted, not delivered
-    assert wait_until(lambda: inbox.rejected_counts().get(key) == 1, 2)
+    assert wait_for(lambda: inbox.rejected_counts().get(key) == 1, 2)
     assert all(m["p"] == [0.1, 0.2, 0.3] for _, m in got)
     sub.undeclare()
 
@@ -306,7 +217,7 @@ def test_queryable_round_trip_of_the_layout(sessions):
             if r.ok is not None:
                 return decode("task_layout", r.ok.payload)
         return None
-    msg = wait_until(ask, 5, 0.1)
+    msg = wait_for(ask, 5, 0.1)
     assert msg is not None and msg["table"] == layout["table"] and msg["targets"] == layout["targets"]
     q.undeclare()
 
@@ -318,12 +229,12 @@ def test_liveliness_token_appears_and_disappears(sessions):
                                             lambda s: events.append((str(s.kind), str(s.key_expr))), history=True)
     key = c.alive_key(TABLE, "agent", "papac")
     token = b.liveliness().declare_token(key)
-    assert wait_until(lambda: ("SampleKind.PUT", key) in events, 3)
+    assert wait_for(lambda: ("SampleKind.PUT", key) in events, 3)
     replies = [str(r.ok.key_expr) for r in a.liveliness().get(c.key_pattern(c.Kind.ALIVE, TABLE), timeout=1.0)
                if r.ok is not None]
     assert replies == [key]
     token.undeclare()
-    assert wait_until(lambda: ("SampleKind.DELETE", key) in events, 3)
+    assert wait_for(lambda: ("SampleKind.DELETE", key) in events, 3)
     sub.undeclare()
 
 
@@ -363,16 +274,16 @@ def _last(events: list, kind: str, key: str) -> float | None:
 
 
 def test_liveliness_lost_when_the_holder_is_sigkilled(sessions, children):
-    port = free_port()
+    port = free_tcp_port()
     task = sessions(listen=[endpoint(port)], connect=[])
     key = c.alive_key(TABLE, "agent", "victim")
     sub, events = _watch_liveliness(task, c.key_pattern(c.Kind.ALIVE, TABLE))
     ch = children(_token_child(endpoint(port), key))
     ch.expect("ready", 10)
-    assert wait_until(lambda: _last(events, "SampleKind.PUT", key), 3)
+    assert wait_for(lambda: _last(events, "SampleKind.PUT", key), 3)
     t_kill = time.monotonic()
     ch.kill(signal.SIGKILL)
-    assert wait_until(lambda: _last(events, "SampleKind.DELETE", key), 3), "DELETE never seen"
+    assert wait_for(lambda: _last(events, "SampleKind.DELETE", key), 3), "DELETE never seen"
     lost_after = _last(events, "SampleKind.DELETE", key) - t_kill
     print(f"\nliveliness DELETE {lost_after * 1000:.1f} ms after SIGKILL")
     # The kernel closes a killed process's sockets, so this is immediate, not the lease.
@@ -382,17 +293,17 @@ def test_liveliness_lost_when_the_holder_is_sigkilled(sessions, children):
 
 def test_liveliness_lost_when_the_holder_hangs(sessions, children):
     """A stopped (not dead) process keeps its sockets open: only the 2 s lease catches it."""
-    port = free_port()
+    port = free_tcp_port()
     task = sessions(listen=[endpoint(port)], connect=[])
     key = c.alive_key(TABLE, "agent", "frozen")
     sub, events = _watch_liveliness(task, c.key_pattern(c.Kind.ALIVE, TABLE))
     ch = children(_token_child(endpoint(port), key))
     ch.expect("ready", 10)
-    assert wait_until(lambda: _last(events, "SampleKind.PUT", key), 3)
+    assert wait_for(lambda: _last(events, "SampleKind.PUT", key), 3)
     t_stop = time.monotonic()
     ch.kill(signal.SIGSTOP)
     lease_s = ws.DEFAULTS["transport/link/tx/lease"] / 1000
-    assert wait_until(lambda: _last(events, "SampleKind.DELETE", key), lease_s + 2), "DELETE never seen"
+    assert wait_for(lambda: _last(events, "SampleKind.DELETE", key), lease_s + 2), "DELETE never seen"
     lost_after = _last(events, "SampleKind.DELETE", key) - t_stop
     print(f"\nliveliness DELETE {lost_after * 1000:.0f} ms after SIGSTOP (lease {lease_s:g} s)")
     assert lease_s * 0.5 < lost_after < lease_s + 1.5
@@ -400,7 +311,7 @@ def test_liveliness_lost_when_the_holder_hangs(sessions, children):
 
 
 def test_subprocess_publisher(sessions, children):
-    port = free_port()
+    port = free_tcp_port()
     task = sessions(listen=[endpoint(port)], connect=[])
     key = c.tracker_hand_key(TABLE, "sub")
     got: list[dict] = []
@@ -415,7 +326,7 @@ def test_subprocess_publisher(sessions, children):
         time.sleep(0.005)
     """)
     ch.expect("ready", 10)
-    assert wait_until(lambda: len(got) >= 50, 5), f"only {len(got)} samples"
+    assert wait_for(lambda: len(got) >= 50, 5), f"only {len(got)} samples"
     seqs = [m["seq"] for m in got]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)  # in order, no duplicates
     assert inbox.rejected_counts() == {}
@@ -427,12 +338,12 @@ def test_subprocess_publisher(sessions, children):
 
 
 def test_two_peers_of_one_listener_meet_directly_and_survive_its_restart(sessions):
-    port = free_port()
+    port = free_tcp_port()
     task = sessions(listen=[endpoint(port)], connect=[])
     b = sessions(connect=[endpoint(port)])
     cc = sessions(connect=[endpoint(port)])
     # Gossip over the TCP links tells b and c each other's loopback listeners.
-    assert wait_until(lambda: str(cc.zid()) in {str(z) for z in b.info.peers_zid()}, 5), "b and c never met"
+    assert wait_for(lambda: str(cc.zid()) in {str(z) for z in b.info.peers_zid()}, 5), "b and c never met"
     key = c.tracker_hand_key(TABLE, "human")
     got: list[dict] = []
     sub = cc.declare_subscriber(key, Inbox().callback("tracker_hand", lambda k, m: got.append(m)))
@@ -446,7 +357,7 @@ def test_two_peers_of_one_listener_meet_directly_and_survive_its_restart(session
 
     task2 = sessions(listen=[endpoint(port)], connect=[])  # restart on the same port
     t0 = time.monotonic()
-    assert wait_until(lambda: len(task2.info.peers_zid()) == 2, 5), "peers did not reconnect"
+    assert wait_for(lambda: len(task2.info.peers_zid()) == 2, 5), "peers did not reconnect"
     print(f"\npeers reconnected to the restarted listener in {time.monotonic() - t0:.2f} s")
     got2: list[dict] = []
     sub2 = task2.declare_subscriber(key, Inbox().callback("tracker_hand", lambda k, m: got2.append(m)))
@@ -456,22 +367,22 @@ def test_two_peers_of_one_listener_meet_directly_and_survive_its_restart(session
 
 
 def test_peers_started_before_the_listener_join_when_it_comes_up(sessions):
-    port = free_port()
+    port = free_tcp_port()
     t0 = time.monotonic()
     b = sessions(connect=[endpoint(port)])  # nobody listens yet: open() must not fail or block
     cc = sessions(connect=[endpoint(port)])
     assert time.monotonic() - t0 < 2.0
     task = sessions(listen=[endpoint(port)], connect=[])
     t_up = time.monotonic()
-    assert wait_until(lambda: len(task.info.peers_zid()) == 2, 4), "retrying peers never connected"
+    assert wait_for(lambda: len(task.info.peers_zid()) == 2, 4), "retrying peers never connected"
     joined = time.monotonic() - t_up
-    assert wait_until(lambda: str(cc.zid()) in {str(z) for z in b.info.peers_zid()}, 4), "b and c never met"
+    assert wait_for(lambda: str(cc.zid()) in {str(z) for z in b.info.peers_zid()}, 4), "b and c never met"
     print(f"\nearly peers joined the late listener within {joined:.2f} s")
     assert joined < 2.0  # retry period is at most 1 s
 
 
 def test_agent_sigkilled_and_restarted_is_seen_again(sessions, children):
-    port = free_port()
+    port = free_tcp_port()
     sessions(listen=[endpoint(port)], connect=[])  # the task node's listener (kept by the fixture)
     observer = sessions(connect=[endpoint(port)])  # e.g. the motion bridge
     alive = c.alive_key(TABLE, "agent", "papac")
@@ -485,12 +396,12 @@ def test_agent_sigkilled_and_restarted_is_seen_again(sessions, children):
         n = len(got)
         ch = children(_token_child(endpoint(port), alive, setpoint))
         ch.expect("ready", 10)
-        assert wait_until(lambda: len(got) > n + 5, 5), f"life {life}: no setpoints"
+        assert wait_for(lambda: len(got) > n + 5, 5), f"life {life}: no setpoints"
         put_at = _last(events, "SampleKind.PUT", alive)
         assert put_at is not None and (life == 0 or put_at > killed_at), f"life {life}: no token"
         killed_at = time.monotonic()
         ch.kill(signal.SIGKILL)
-        assert wait_until(lambda: (_last(events, "SampleKind.DELETE", alive) or 0) > killed_at, 3)
+        assert wait_for(lambda: (_last(events, "SampleKind.DELETE", alive) or 0) > killed_at, 3)
         ch.close()
     assert got[-1]["seq"] < got[0]["seq"] + 10_000  # each life starts its seq again; receivers accept that
     sub.undeclare()
@@ -498,7 +409,7 @@ def test_agent_sigkilled_and_restarted_is_seen_again(sessions, children):
 
 
 def test_listener_sigkilled_and_restarted(sessions, children):
-    port = free_port()
+    port = free_tcp_port()
     listener_code = CHILD_HEADER + f"""
     from papac_net.wire.codec import Inbox
     s = open_session(listen=[{endpoint(port)!r}], connect=[])
@@ -512,7 +423,7 @@ def test_listener_sigkilled_and_restarted(sessions, children):
     first.expect("ready", 10)
     b = sessions(connect=[endpoint(port)])
     cc = sessions(connect=[endpoint(port)])
-    assert wait_until(lambda: str(cc.zid()) in {str(z) for z in b.info.peers_zid()}, 5)
+    assert wait_for(lambda: str(cc.zid()) in {str(z) for z in b.info.peers_zid()}, 5)
     key = c.tracker_hand_key(TABLE, "human")
     got: list[dict] = []
     sub = cc.declare_subscriber(key, Inbox().callback("tracker_hand", lambda k, m: got.append(m)))
@@ -539,10 +450,10 @@ def test_listener_sigkilled_and_restarted(sessions, children):
     sub.undeclare()
 
 
-def test_a_process_exiting_with_sessions_and_callbacks_open_does_not_hang():
+def test_a_process_exiting_with_sessions_and_callbacks_open_does_not_hang(watch):
     # zenoh-python keeps a non-daemon thread for Python callbacks; without the exit
     # hook in session.py this child never exits.
-    port = free_port()
+    port = free_tcp_port()
     code = CHILD_HEADER + f"""
     a = open_session(listen=[{endpoint(port)!r}], connect=[])
     b = open_session(connect=[{endpoint(port)!r}])
@@ -553,6 +464,7 @@ def test_a_process_exiting_with_sessions_and_callbacks_open_does_not_hang():
     """
     t0 = time.monotonic()
     r = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=10)
+    watch.add_text("exiting child", r.stdout + r.stderr)
     assert r.returncode == 0 and "exiting" in r.stdout, r.stderr
     assert time.monotonic() - t0 < 8
 
@@ -566,9 +478,10 @@ def test_non_loopback_endpoints_are_warned_about(caplog):
     assert not caplog.records
 
 
-def test_codec_module_does_not_import_zenoh():
+def test_codec_module_does_not_import_zenoh(watch):
     # Pure users (tests, tools) should not pay for, or depend on, zenoh.
     r = subprocess.run([sys.executable, "-c", "import sys, papac_net.wire, papac_net.wire.codec; "
                         "print('zenoh' in sys.modules)"], capture_output=True, text=True, timeout=20)
+    watch.add_text("import check", r.stdout + r.stderr)
     assert r.stdout.strip() == "False", r.stderr
     assert codec.log.name == "papac_net.wire"
