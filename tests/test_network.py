@@ -11,22 +11,13 @@ import sys
 import threading
 import time
 
-import msgpack
-import pytest
 import zenoh
 from pythonosc.udp_client import SimpleUDPClient
 
-from netutil import Procs, free_tcp_port, free_udp_port, records, wait_for
+from netutil import free_udp_port, malformed, records, wait_for
 from papac_net.wire import contract as c
 from papac_net.wire.codec import decode, encode
 from papac_net.wire.session import open_session
-
-
-@pytest.fixture
-def procs(tmp_path, request):
-    p = Procs(tmp_path, f"t{os.getpid()}x{abs(hash(request.node.name)) % 100000}", free_tcp_port())
-    yield p
-    p.stop_all()
 
 
 def _loop(procs, tmp_path, trials, seed=0):
@@ -37,10 +28,12 @@ def _loop(procs, tmp_path, trials, seed=0):
     return rec
 
 
-def test_demo_30_trials_in_the_bands(tmp_path):
+def test_demo_30_trials_in_the_bands(tmp_path, watch):
+    watch.add_dir(tmp_path / "run")
     out = subprocess.run([sys.executable, "-m", "papac_net.cli", "demo", "--trials", "30", "--seed", "3",
                           "--json", "--out", str(tmp_path / "run"), "--timeout", "400"],
                          capture_output=True, text=True, timeout=450)
+    watch.add_text("demo", out.stdout + out.stderr)
     assert out.returncode == 0, out.stderr[-3000:] + out.stdout[-2000:]
     s = json.loads(out.stdout.strip().splitlines()[-1])
     assert s["trials_requested"] == 30 and s["trials_completed"] == 30
@@ -69,23 +62,6 @@ def test_kill9_agent_mid_trial_task_survives_and_session_completes(procs, tmp_pa
     assert "present" in procs.log("agent2")  # it rejoined and saw the co-actor via liveliness
 
 
-def _malformed() -> dict[str, bytes]:
-    """One payload per rejection kind, all aimed at a tracker_hand/hand_actual/task_state key."""
-    good = msgpack.unpackb(encode("tracker_hand", seq=1, p=[0.1, 0.2, 0.0]))
-    def pack(**over):
-        d = dict(good, **over)
-        for k, v in list(d.items()):
-            if v is ...:
-                del d[k]
-        return msgpack.packb(d)
-    return {
-        "type": pack(p="here"), "shape": pack(p=[0.1, 0.2]), "missing": pack(p=...),
-        "nan": pack(p=[float("nan"), 0.2, 0.0]), "inf": pack(p=[0.1, float("inf"), 0.0]),
-        "magnitude": pack(p=[0.1, 0.2, 1e6]), "oversize": pack(p=[0.1, 0.2, 0.0], pad="x" * 70000),
-        "version": pack(v=99), "not_msgpack": b"\xc1\xc1garbage", "not_map": msgpack.packb([1, 2, 3]),
-    }
-
-
 def test_malformed_payloads_on_every_subscribed_key_are_rejected_counted_and_survived(procs, tmp_path):
     rec = _loop(procs, tmp_path, trials=5, seed=5)
     table = procs.table
@@ -101,7 +77,7 @@ def test_malformed_payloads_on_every_subscribed_key_are_rejected_counted_and_sur
         # link, which gossip sets up shortly after connecting.  Wait for all three links
         # (and a status from each node) so every payload sent is one the node can count.
         assert wait_for(lambda: len(list(s.info.peers_zid())) >= 3 and len(status) >= 3, 10), status.keys()
-        bad = _malformed()
+        bad = malformed()  # malformed as tracker_hand, hand_actual and task_state alike
         for _ in range(3):
             for key in keys:
                 for payload in bad.values():
@@ -175,12 +151,31 @@ def test_osc_source_driven_by_python_osc_moves_the_coactors_hand_in_the_task(pro
         s.close()
 
 
-def _demo(tmp_path, *extra):
+def _demo(tmp_path, watch, *extra):
+    """``papac demo`` with its run folder under tmp_path (never a /tmp/papac-demo-* of its own)."""
     run = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "papac_net.cli", "demo", "--out", str(run), "--json", *extra],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    outputs: list[str] = []
+
+    def finish(timeout: float) -> tuple[str, str]:
+        """Wait for the demo to exit: its (stdout, stderr), kept for the traceback check."""
+        out, err = p.communicate(timeout=timeout)
+        outputs.append(out + err)
+        return out, err
+
+    def stop() -> None:  # a test that failed early must not leave the demo running
+        if p.returncode is None and p.poll() is None:
+            p.send_signal(signal.SIGINT)
+            try:
+                finish(30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                finish(10)
+    watch.add(lambda: [("demo", "".join(outputs))], stop=stop)
+    watch.add_dir(run)
     assert wait_for(lambda: (run / "pids.json").exists() and len(records(run / "trials.jsonl")) >= 1, 60)
-    return p, run
+    return p, run, finish
 
 
 def _alive(pid: int) -> bool:
@@ -196,30 +191,30 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def test_demo_ctrl_c_stops_every_child(tmp_path):
-    p, run = _demo(tmp_path, "--trials", "50")
+def test_demo_ctrl_c_stops_every_child(tmp_path, watch):
+    p, run, finish = _demo(tmp_path, watch, "--trials", "50")
     pids = json.loads((run / "pids.json").read_text())
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=30)
+    out, err = finish(30)
     assert p.returncode == 130
     assert wait_for(lambda: not any(_alive(pid) for pid in pids.values()), 10), pids
     assert "measure" in out  # it still reports what was done
 
 
-def test_demo_reports_a_dead_child_and_fails_without_restart(tmp_path):
-    p, run = _demo(tmp_path, "--trials", "50")
+def test_demo_reports_a_dead_child_and_fails_without_restart(tmp_path, watch):
+    p, run, finish = _demo(tmp_path, watch, "--trials", "50")
     pids = json.loads((run / "pids.json").read_text())
     os.kill(pids["agent"], signal.SIGKILL)
-    out, err = p.communicate(timeout=30)
+    out, err = finish(30)
     assert p.returncode == 1 and "agent died" in err
     assert wait_for(lambda: not any(_alive(pid) for pid in pids.values()), 10)
 
 
-def test_demo_restart_supervises_a_dead_child_to_the_end(tmp_path):
-    p, run = _demo(tmp_path, "--trials", "4", "--restart")
+def test_demo_restart_supervises_a_dead_child_to_the_end(tmp_path, watch):
+    p, run, finish = _demo(tmp_path, watch, "--trials", "4", "--restart")
     pids = json.loads((run / "pids.json").read_text())
     os.kill(pids["tracker"], signal.SIGKILL)
-    out, err = p.communicate(timeout=120)
+    out, err = finish(120)
     assert p.returncode == 0, err[-2000:]
     s = json.loads(out.strip().splitlines()[-1])
     assert s["trials_completed"] == 4 and s["restarts"]["tracker"] == 1
