@@ -342,7 +342,7 @@ def absurd(kind: str) -> dict[str, bytes]:
     A node may accept them (they are well-formed) or reject them; it must not crash
     or print a traceback either way."""
     body, _ = GOOD[kind]
-    enc = lambda **kw: encode(kind, seq=7, **{**body, **kw})  # noqa: E731
+    enc = lambda **kw: encode(kind, **{"seq": 7, **body, **kw})  # noqa: E731
 
     def raw(**kw: Any) -> bytes:  # a valid payload edited after encoding (``...`` deletes)
         d = {**msgpack.unpackb(enc()), **kw}

@@ -11,10 +11,11 @@ import sys
 import threading
 import time
 
+import msgpack
 import zenoh
 from pythonosc.udp_client import SimpleUDPClient
 
-from netutil import free_udp_port, malformed, records, wait_for
+from netutil import absurd, free_udp_port, malformed, records, wait_for
 from papac_net.wire import contract as c
 from papac_net.wire.codec import decode, encode
 from papac_net.wire.session import open_session
@@ -102,6 +103,72 @@ def test_malformed_payloads_on_every_subscribed_key_are_rejected_counted_and_sur
         assert tracker_rej[keys[1]] == want and tracker_rej[keys[2]] == want
         assert "rejected payload" in procs.log("agent")
         sub.undeclare()
+    finally:
+        s.close()
+
+
+def test_hostile_flood_on_every_subscribed_key_is_survived_counted_and_traceback_free(procs, tmp_path):
+    """A hostile peer floods every key a node subscribes to during a real session with the
+    motion bridge in the loop: malformed payloads (counted as rejections) and well-formed
+    but absurd ones (a hand 9 m away, a contradicting task state, nil optional fields)."""
+    rec = tmp_path / "trials.jsonl"
+    table, trials, rounds = procs.table, 4, 3
+    procs.start("task", "task", "--trials", str(trials), "--seed", "6", "--records", str(rec), listen=True)
+    procs.start("tracker", "tracker-bridge", "--source", "sim", "--seed", "13")
+    procs.start("agent", "agent", "--seed", "9", "--bridged")
+    procs.start("bridge", "motion-bridge", "--driver", "avatar", "--rate", "250", "--no-realtime")
+    # key -> (kind, the nodes subscribed to it); node -> its status key.
+    targets = {
+        c.task_state_key(table): ("task_state", ("agent", "tracker", "bridge")),
+        c.tracker_hand_key(table, "human"): ("tracker_hand", ("task", "agent", "bridge")),
+        c.hand_actual_key(table, "papac"): ("hand_actual", ("task", "tracker", "agent")),
+        c.bridge_state_key(table, "papac"): ("bridge_state", ("agent",)),
+        c.agent_setpoint_key(table, "papac"): ("agent_setpoint", ("bridge",)),
+    }
+    status_keys = {"task": c.node_status_key(table, "task", "table"),
+                   "agent": c.node_status_key(table, "agent", "papac"),
+                   "tracker": c.node_status_key(table, "tracker", "human"),
+                   "bridge": c.node_status_key(table, "bridge", "papac")}
+    bad = {key: malformed(kind) for key, (kind, _) in targets.items()}
+    odd = {key: absurd(kind) for key, (kind, _) in targets.items()}
+    status: dict[str, dict] = {}
+    s = open_session(connect=[procs.endpoint])
+    try:
+        def on_status(sample):
+            raw = bytes(sample.payload.to_bytes())
+            decode("node_status", raw)  # a node's status honours the contract
+            status[str(sample.key_expr)] = msgpack.unpackb(raw)  # read as a map: fields beyond the codec's too
+        s.declare_subscriber(f"papac/{table}/status/**", on_status)
+        assert wait_for(lambda: len(records(rec)) >= 1, 60), procs.log("task")[-2000:]
+        # Garbage reaches a node only over a direct link (peers do not forward): wait for
+        # a link to every node, and a status from each.
+        assert wait_for(lambda: len(list(s.info.peers_zid())) >= 4 and len(status) >= 4, 10), status.keys()
+        for _ in range(rounds):
+            for key in targets:
+                for payload in [*bad[key].values(), *odd[key].values()]:
+                    s.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+                    time.sleep(0.001)
+            time.sleep(0.4)
+        assert wait_for(lambda: procs.procs["task"].poll() is not None, 120), procs.log("task")[-2000:]
+        assert procs.procs["task"].returncode == 0, procs.log("task")[-2000:]
+        for name in ("agent", "tracker", "bridge"):
+            assert procs.alive(name), f"{name} died: {procs.log(name)[-2000:]}"
+        assert sorted(r["trial"] for r in records(rec)) == list(range(trials)), "a trial lost or recorded twice"
+
+        def counted(node: str) -> dict[str, int]:
+            return (status.get(status_keys[node]) or {}).get("rejected", {})
+        # Every node counts every malformed payload on each key it subscribes (a node may
+        # also reject some of the absurd ones; never more).
+        for key, (kind, nodes) in targets.items():
+            lo, hi = rounds * len(bad[key]), rounds * (len(bad[key]) + len(odd[key]))
+            for node in nodes:
+                assert wait_for(lambda: counted(node).get(key, 0) >= lo, 5), (node, key, counted(node).get(key), lo)
+                assert counted(node)[key] <= hi, (node, key, counted(node)[key], hi)
+        # And each says how many of its callbacks raised on input that passed decoding.
+        for node, key in status_keys.items():
+            errors = status[key].get("errors")
+            assert isinstance(errors, dict), f"{node}'s status carries no errors map: {sorted(status[key])}"
+            assert all(isinstance(k, str) and isinstance(v, int) and v >= 0 for k, v in errors.items()), errors
     finally:
         s.close()
 
