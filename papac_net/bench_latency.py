@@ -7,10 +7,12 @@ This process plays the tracker (it holds the tracker's liveliness token and publ
 as its own process with ``--trigger sample`` and echoes UDP on a loopback port.  Each
 setpoint carries ``src_seq``, the seq of the sample it was computed from, so a sample's
 latency is the time from its ``put`` to the arrival of the first setpoint naming it.
-Both paths are round trips between the same two processes.  A third figure, a raw
+Both paths are round trips between the same two processes.  The baseline is a raw
 Zenoh echo (a subscriber that republishes the bytes it gets, no decoding, no model) in a
-separate process, shows how much of the latency is the transport's own: it is measured
-in the same run, on keys outside the ``papac/`` contract (``bench/<table>/ping|pong``).
+separate process, on keys outside the ``papac/`` contract (``bench/<table>/ping|pong``):
+the transport's own round trip.  Agent and echo round trips are interleaved one for one
+(alternating which goes first), so a busy moment of the machine costs both the same and
+the ratio between them is what PAPAc adds.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import time
 import numpy as np
 
 from papac_net.wire import contract as c
-from papac_net.wire.codec import Outbox, decode
+from papac_net.wire.codec import Outbox, WireError, decode
 from papac_net.wire.session import open_session
 
 
@@ -62,7 +64,7 @@ def udp_rtts(port: int, n: int, period: float) -> list[float]:
 def raw_echo(endpoint: str, table: str) -> None:
     """Republish every ``bench/<table>/ping`` payload on ``bench/<table>/pong``."""
     s = open_session(connect=[endpoint], listen=["tcp/127.0.0.1:0"])
-    pub = s.declare_publisher(f"bench/{table}/pong")
+    pub = s.declare_publisher(f"bench/{table}/pong", express=True)  # the QoS of the setpoint it stands for
     s.declare_subscriber(f"bench/{table}/ping", lambda smp: pub.put(smp.payload))
     stop = threading.Event()
     import signal
@@ -71,103 +73,111 @@ def raw_echo(endpoint: str, table: str) -> None:
     s.close()
 
 
-def zenoh_rtts(session, endpoint: str, table: str, n: int, period: float) -> list[float]:
-    echo = subprocess.Popen([sys.executable, "-m", "papac_net.bench_latency", "--echo", endpoint, table],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
-    got: dict[bytes, float] = {}
-    ev = threading.Event()
+class _Arrivals:
+    """Arrival times (perf_counter s) by key, written by Zenoh's callback threads."""
 
-    def cb(smp) -> None:
-        got[bytes(smp.payload.to_bytes())] = time.perf_counter()
-        ev.set()
-    sub = session.declare_subscriber(f"bench/{table}/pong", cb)
-    pub = session.declare_publisher(f"bench/{table}/ping")
-    out: list[float] = []
+    def __init__(self) -> None:
+        self.at: dict[object, float] = {}
+        self.event = threading.Event()
+
+    def mark(self, key: object, t: float) -> None:
+        self.at.setdefault(key, t)
+        self.event.set()
+
+
+def _spawn(*argv: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", *argv], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            stdin=subprocess.DEVNULL)
+
+
+def _stop(p: subprocess.Popen) -> None:
+    p.terminate()
     try:
-        deadline = time.monotonic() + 30
-        while not got and time.monotonic() < deadline:
-            pub.put(b"hello")
-            time.sleep(0.05)
-        for i in range(n):
-            k = i.to_bytes(8, "little")
-            ev.clear()
-            t0 = time.perf_counter()
-            pub.put(k)
-            ev.wait(0.2)
-            if k in got:
-                out.append((got[k] - t0) * 1e3)
-            time.sleep(max(0.0, period - (time.perf_counter() - t0)))
-    finally:
-        sub.undeclare()
-        echo.terminate()
-        echo.wait(5)
-    return out
+        p.wait(5)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
 
 
 def bench_latency(samples: int = 6000, rate_hz: float = 500.0, table: str = "bench") -> dict[str, object]:
+    """Sample -> setpoint latency through a real ``papac agent``, interleaved one for one
+    with a raw Zenoh echo (so both see the same machine load), and a UDP floor."""
     port, udp_port = _free(socket.SOCK_STREAM), _free(socket.SOCK_DGRAM)
     endpoint = f"tcp/127.0.0.1:{port}"
     session = open_session(listen=[endpoint])
-    agent = subprocess.Popen([sys.executable, "-m", "papac_net.cli", "agent", "--table", table, "--connect", endpoint,
-                              "--listen", "tcp/127.0.0.1:0", "--trigger", "sample", "--udp-echo", str(udp_port)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
-    sent: dict[int, float] = {}
-    got: dict[int, float] = {}
-    lock = threading.Lock()
+    agent = _spawn("papac_net.cli", "agent", "--table", table, "--connect", endpoint, "--listen", "tcp/127.0.0.1:0",
+                   "--trigger", "sample", "--udp-echo", str(udp_port))
+    echo = _spawn("papac_net.bench_latency", "--echo", endpoint, table)
+    setpoints, pongs = _Arrivals(), _Arrivals()
 
     def on_setpoint(sample) -> None:
         t = time.perf_counter()
         try:
             seq = decode(c.Kind.AGENT_SETPOINT, sample.payload.to_bytes()).src_seq
-        except Exception:
+        except WireError:
             return
-        with lock:
-            if seq >= 0 and seq not in got:
-                got[seq] = t
+        if seq >= 0:
+            setpoints.mark(seq, t)
+
+    def on_pong(sample) -> None:
+        pongs.mark(bytes(sample.payload.to_bytes()), time.perf_counter())
     try:
         token = session.liveliness().declare_token(c.alive_key(table, "tracker", "human"))
-        sub = session.declare_subscriber(c.agent_setpoint_key(table, "papac"), on_setpoint)
-        pub = session.declare_publisher(c.tracker_hand_key(table, "human"))
-        out = Outbox(c.Kind.TRACKER_HAND, pub.put)
-        period = 1.0 / rate_hz
-        # Warm up until the agent answers (session discovery, imports).
+        subs = [session.declare_subscriber(c.agent_setpoint_key(table, "papac"), on_setpoint),
+                session.declare_subscriber(f"bench/{table}/pong", on_pong)]
+        hand = Outbox(c.Kind.TRACKER_HAND, session.declare_publisher(c.tracker_hand_key(table, "human")).put)
+        ping = session.declare_publisher(f"bench/{table}/ping").put
+        # Warm up until both answer (session discovery, imports).
         deadline = time.monotonic() + 30
-        while not got and time.monotonic() < deadline:
-            out.send(p=[0.3, 0.6, 0.0], vel=[0.0, 0.0, 0.0])
+        while not (setpoints.at and pongs.at) and time.monotonic() < deadline:
+            hand.send(p=[0.3, 0.6, 0.0], vel=[0.0, 0.0, 0.0])
+            ping(b"hello")
             time.sleep(0.05)
-        if not got:
-            raise RuntimeError("the agent never answered")
-        udp = udp_rtts(udp_port, samples, period)
-        raw = zenoh_rtts(session, endpoint, table, samples, period)
-        got.clear()
-        t_next = time.perf_counter()
-        for _ in range(samples):
-            seq = out.next_seq
-            t0 = time.perf_counter()
-            out.send(p=[0.3, 0.6, 0.0], vel=[0.0, 0.0, 0.0])
-            sent[seq] = t0
-            t_next += period
-            while time.perf_counter() < t_next:
-                time.sleep(max(0.0, min(0.0005, t_next - time.perf_counter())))
-        time.sleep(0.2)
-        with lock:
-            zl = [(got[s] - t0) * 1e3 for s, t0 in sent.items() if s in got]
-        sub.undeclare()
+        if not (setpoints.at and pongs.at):
+            raise RuntimeError("the agent or the echo never answered")
+        udp = udp_rtts(udp_port, samples, 1.0 / rate_hz)
+        setpoints.at.clear()
+        pongs.at.clear()
+        agent_ms, raw_ms = [], []
+        period = 1.0 / rate_hz
+        for i in range(samples):
+            # One round trip each way per period, in alternating order.
+            for which in ((0, 1) if i % 2 == 0 else (1, 0)):
+                t_next = time.perf_counter() + period / 2
+                if which == 0:
+                    seq, arr = hand.next_seq, setpoints
+                    arr.event.clear()
+                    t0 = time.perf_counter()
+                    hand.send(p=[0.3, 0.6, 0.0], vel=[0.0, 0.0, 0.0])
+                    key, out = seq, agent_ms
+                else:
+                    key, arr, out = i.to_bytes(8, "little"), pongs, raw_ms
+                    arr.event.clear()
+                    t0 = time.perf_counter()
+                    ping(key)
+                deadline = t0 + 0.2
+                # Other arrivals (the agent's periodic setpoints) set the event too.
+                while key not in arr.at and (left := deadline - time.perf_counter()) > 0:
+                    arr.event.wait(left)
+                    arr.event.clear()
+                if key in arr.at:
+                    out.append((arr.at[key] - t0) * 1e3)
+                while time.perf_counter() < t_next:
+                    time.sleep(max(0.0, min(0.0005, t_next - time.perf_counter())))
+        for sub in subs:
+            sub.undeclare()
         token.undeclare()
     finally:
-        agent.terminate()
-        try:
-            agent.wait(5)
-        except subprocess.TimeoutExpired:
-            agent.kill()
+        _stop(echo)
+        _stop(agent)
         session.close()
-    z, u, r = _figures(zl), _figures(udp), _figures(raw)
+    z, u, r = _figures(agent_ms), _figures(udp), _figures(raw_ms)
     return {"bench": "latency", "samples_sent": samples, "rate_hz": rate_hz,
-            "zenoh_sample_to_setpoint": z, "udp_echo_floor": u, "zenoh_raw_echo": r,
-            "answered_share": round(len(zl) / samples, 4),
-            "ratio_p50": round(z["p50_ms"] / u["p50_ms"], 2), "ratio_p99": round(z["p99_ms"] / u["p99_ms"], 2),
-            "ratio_p50_to_raw_zenoh": round(z["p50_ms"] / r["p50_ms"], 2),
-            "goal": {"p50_ms": 0.3, "p99_ms": 1.0, "ratio": 3.0}}
+            "zenoh_sample_to_setpoint": z, "zenoh_raw_echo": r, "udp_echo_floor": u,
+            "answered_share": round(len(agent_ms) / samples, 4),
+            "ratio_to_raw_zenoh": {"p50": round(z["p50_ms"] / r["p50_ms"], 2), "p99": round(z["p99_ms"] / r["p99_ms"], 2)},
+            "ratio_to_udp": {"p50": round(z["p50_ms"] / u["p50_ms"], 2), "p99": round(z["p99_ms"] / u["p99_ms"], 2)},
+            "goal_ratio_to_raw_zenoh": 1.3}
 
 
 if __name__ == "__main__":

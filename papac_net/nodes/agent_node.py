@@ -26,6 +26,7 @@ import argparse
 import dataclasses
 import json
 import socket
+import sys
 import threading
 import time
 from pathlib import Path
@@ -137,8 +138,13 @@ class AgentLoop:
         self.next_state = 0.0
         self.lock = threading.Lock()
 
-    def tick(self, now: float) -> None:
-        """Perceive, integrate up to ``now`` (monotonic s), publish."""
+    def tick(self, now: float, periodic: bool = True) -> None:
+        """Perceive, integrate up to ``now`` (monotonic s), publish the setpoint.
+
+        ``periodic`` (the rate's tick, not a sample's): also the hand's actual position and,
+        every :data:`STATE_PERIOD_S`, the state; a tick from a tracker sample publishes
+        only the setpoint, the one output its latency is measured on.
+        """
         agent, inp, per = self.agent, self.inp, self.per
         with inp.lock:
             v = inp.view
@@ -179,20 +185,22 @@ class AgentLoop:
         else:
             self.model_t = now  # not seated yet: nothing to integrate
         pos, vel = agent.position, agent.velocity
-        self.setpoint.send(p=list(pos), vel=list(vel), src_seq=src_seq)
+        self.setpoint.send(p=pos, vel=vel, src_seq=src_seq)
+        if not periodic:
+            return
         if self.actual is not None:
-            self.actual.send(p=list(pos), vel=list(vel))
+            self.actual.send(p=pos, vel=vel)
         if now >= self.next_state:
             self.next_state = now + STATE_PERIOD_S
             self.state.send(goal=GOAL_NAMES[agent.goal], x_s=agent.x_s, x_p=agent.x_p, alpha_s=agent.alpha_s,
                             alpha_p=agent.alpha_p, coactor_present=per.coactor_present, coactor_fresh=fresh,
                             rejected=self.inbox.rejected_counts())
 
-    def safe_tick(self) -> None:
+    def safe_tick(self, periodic: bool = True) -> None:
         """:meth:`tick` now, logging (never raising) whatever goes wrong in one period."""
         with self.lock:
             try:
-                self.tick(time.monotonic())
+                self.tick(time.monotonic(), periodic)
             except Exception:  # a control loop never dies of one bad period: log, go on
                 self.log.exception("agent tick failed")
 
@@ -258,7 +266,8 @@ def run(args: argparse.Namespace) -> int:
                 inp.keep_out = keep_out
         node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me), on_actual)
         node.subscribe(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me), on_bridge)
-    setpoint = node.outbox(c.Kind.AGENT_SETPOINT, c.agent_setpoint_key(table, me))
+    # Express: a setpoint is sent at once, never held back to fill a batch.
+    setpoint = node.outbox(c.Kind.AGENT_SETPOINT, c.agent_setpoint_key(table, me), express=True)
     state = node.outbox(c.Kind.AGENT_STATE, c.agent_state_key(table, me))
     actual = None if args.bridged else node.outbox(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me))
     if args.udp_echo is not None:
@@ -271,7 +280,10 @@ def run(args: argparse.Namespace) -> int:
     loop = AgentLoop(me, agent, inp, layout, node, args.stale, setpoint, state, actual)
     period = 1.0 / args.rate
     if trigger_on_sample:
-        inp.on_sample = loop.safe_tick
+        inp.on_sample = lambda: loop.safe_tick(periodic=False)
+    # Zenoh's callback thread must win the GIL from the loop thread at once, not after
+    # Python's default 5 ms switch interval.
+    sys.setswitchinterval(0.0002)
     next_tick = time.monotonic()
     try:
         while not node.stopping.is_set():

@@ -45,9 +45,10 @@ class Node:
         self.stopping.set()
 
     # ------------------------------------------------------------- plumbing
-    def outbox(self, kind: c.Kind, key: str) -> Outbox:
-        """A publisher for ``kind`` on ``key`` that owns its seq."""
-        pub = self.session.declare_publisher(key)
+    def outbox(self, kind: c.Kind, key: str, **options: Any) -> Outbox:
+        """A publisher for ``kind`` on ``key`` that owns its seq (``options``: zenoh's
+        ``declare_publisher`` options, e.g. ``express=True``)."""
+        pub = self.session.declare_publisher(key, **options)
         self._subs.append(pub)
         return Outbox(kind, pub.put)
 

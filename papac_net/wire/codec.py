@@ -174,12 +174,13 @@ _Header = _struct_type("Header", HEADER)
 
 
 class _KindCodec:
-    __slots__ = ("kind", "max_bytes", "decoder", "names", "nullable", "open")
+    __slots__ = ("kind", "max_bytes", "type", "decoder", "names", "nullable", "open")
 
     def __init__(self, kind: Kind) -> None:
         spec = REGISTRY[kind]
         self.kind, self.max_bytes, self.open = kind, spec.max_bytes, spec.open_fields
-        self.decoder = msgspec.msgpack.Decoder(MESSAGE_TYPES[kind])
+        self.type = MESSAGE_TYPES[kind]
+        self.decoder = msgspec.msgpack.Decoder(self.type)
         fields = HEADER + spec.fields
         self.names = frozenset(f.name for f in fields)
         self.nullable = frozenset(f.name for f in fields if f.nullable)
@@ -345,6 +346,38 @@ def _native(x: Any) -> Any:
 _encode = msgspec.msgpack.Encoder(enc_hook=_native).encode
 
 
+def _encode_typed(codec: _KindCodec, fields: dict[str, Any]) -> bytes | None:
+    """The fast path: the kind's own Struct, encoded by msgspec; None where it does not
+    apply (an open kind, a None meaning "leave out", a name or value the Struct refuses),
+    so the generic path can say what is wrong."""
+    if codec.open or any(val is None for val in fields.values()):
+        return None
+    try:
+        return _encode(codec.type(v=SCHEMA_VERSION, **fields))
+    except (TypeError, ValueError, OverflowError):
+        return None
+
+
+def _encode_generic(codec: _KindCodec, fields: dict[str, Any]) -> bytes:
+    if not codec.open:
+        extra = fields.keys() - codec.names
+        if extra:
+            raise WireError("unknown_field", ", ".join(sorted(map(str, extra))), codec.kind)
+    body = {"v": SCHEMA_VERSION}
+    nullable = codec.nullable
+    for name, val in fields.items():
+        # None leaves a field out, but is nil where nil is allowed: a nullable field,
+        # or free-form content of an open kind.
+        if val is not None or name in nullable or (codec.open and name not in codec.names):
+            body[name] = val
+    try:
+        return _encode(body)
+    except OverflowError as e:
+        raise WireError("magnitude", str(e), codec.kind) from None
+    except (TypeError, ValueError) as e:
+        raise WireError("type", str(e), codec.kind) from None
+
+
 def encode(kind: Kind | str, /, **fields: Any) -> bytes:
     """Encode one ``kind`` payload (msgpack bytes).
 
@@ -359,26 +392,18 @@ def encode(kind: Kind | str, /, **fields: Any) -> bytes:
         raise WireError("version", f"v = {v!r}, this code speaks {SCHEMA_VERSION}", codec.kind)
     if fields.get("t") is None:
         fields["t"] = time.time()
-    if not codec.open:
-        extra = fields.keys() - codec.names
-        if extra:
-            raise WireError("unknown_field", ", ".join(sorted(map(str, extra))), codec.kind)
-    body = {"v": SCHEMA_VERSION}
-    nullable = codec.nullable
-    for name, val in fields.items():
-        # None leaves a field out, but is nil where nil is allowed: a nullable field,
-        # or free-form content of an open kind.
-        if val is not None or name in nullable or (codec.open and name not in codec.names):
-            body[name] = val
-    try:
-        data = _encode(body)
-    except OverflowError as e:
-        raise WireError("magnitude", str(e), codec.kind) from None
-    except (TypeError, ValueError) as e:
-        raise WireError("type", str(e), codec.kind) from None
+    data = _encode_typed(codec, fields)
+    if data is None:
+        data = _encode_generic(codec, fields)
     if len(data) > codec.max_bytes:
         raise WireError("oversize", f"{len(data)} bytes > {codec.max_bytes}", codec.kind)
-    decode(codec.kind, data)  # the receiver's own check
+    if codec.open:
+        _decode_open(codec, data)  # the receiver's own check
+        return data
+    try:
+        codec.decoder.decode(data)  # the receiver's own check
+    except (_DecodeError, _ValidationError) as e:
+        raise _diagnose(codec.kind, data, e) from None
     return data
 
 
