@@ -40,17 +40,34 @@ def bench_step(batches: int = 2000, batch: int = 100) -> dict[str, object]:
     agent = HandAgent(params.agent, dt=params.dt, seed=1)
     agent.seat(Seat("A", (0.3, 0.15), (0.4, 0.2)), place_at_rest=True)
     agent.new_trial()
-    per = Perception(disc=Disc.FREE, disc_x=-0.6, disc_y=0.42, target_x=0.6, target_y=0.75,
-                     coactor_present=True, coactor_known=True, co_x=0.3, co_y=0.6, co_vx=-0.4, co_vy=-0.2)
+    per = Perception(
+        disc=Disc.FREE,
+        disc_x=-0.6,
+        disc_y=0.42,
+        target_x=0.6,
+        target_y=0.75,
+        coactor_present=True,
+        coactor_known=True,
+        co_x=0.3,
+        co_y=0.6,
+        co_vx=-0.4,
+        co_vy=-0.2,
+    )
     _time_batches(agent.step, per, 50, batch)  # warm-up
     steps = sorted(_time_batches(agent.step, per, batches, batch))
     base = sorted(_time_batches(_Noop().step, per, batches, batch))
     med, base_med = statistics.median(steps), statistics.median(base)
-    return {"bench": "step", "unit": "us", "calls": batches * batch,
-            "median_us": round(med, 3), "p99_us": round(float(np.percentile(steps, 99)), 3),
-            "max_batch_us": round(steps[-1], 3),
-            "baseline_noop_median_us": round(base_med, 4), "ratio_to_noop": round(med / base_med, 1),
-            "goal_median_us": 10.0}
+    return {
+        "bench": "step",
+        "unit": "us",
+        "calls": batches * batch,
+        "median_us": round(med, 3),
+        "p99_us": round(float(np.percentile(steps, 99)), 3),
+        "max_batch_us": round(steps[-1], 3),
+        "baseline_noop_median_us": round(base_med, 4),
+        "ratio_to_noop": round(med / base_med, 1),
+        "goal_median_us": 10.0,
+    }
 
 
 def bench_sim(trials: int | None = None, seed: int = 0) -> dict[str, object]:
@@ -63,9 +80,15 @@ def bench_sim(trials: int | None = None, seed: int = 0) -> dict[str, object]:
     steps = int(round(res.sim_time_s / params.dt))
     step = bench_step(batches=500)
     per_loop = wall / steps * 1e6
-    return {"bench": "sim", "trials": len(res.records), "dt_s": params.dt,
-            "sim_time_s": round(res.sim_time_s, 1), "wall_s": round(wall, 2),
-            "x_real_time": round(res.sim_time_s / wall, 1), "loop_us": round(per_loop, 2),
-            "agent_step_median_us": step["median_us"],
-            "ratio_loop_to_agent_step": round(per_loop / float(step["median_us"]), 2),  # type: ignore[arg-type]
-            "goal_x_real_time": 100.0}
+    return {
+        "bench": "sim",
+        "trials": len(res.records),
+        "dt_s": params.dt,
+        "sim_time_s": round(res.sim_time_s, 1),
+        "wall_s": round(wall, 2),
+        "x_real_time": round(res.sim_time_s / wall, 1),
+        "loop_us": round(per_loop, 2),
+        "agent_step_median_us": step["median_us"],
+        "ratio_loop_to_agent_step": round(per_loop / float(step["median_us"]), 2),  # type: ignore[arg-type]
+        "goal_x_real_time": 100.0,
+    }

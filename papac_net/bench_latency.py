@@ -39,8 +39,12 @@ def _free(kind: int) -> int:
 
 
 def _figures(ms: list[float]) -> dict[str, float]:
-    return {"p50_ms": round(statistics.median(ms), 4), "p99_ms": round(float(np.percentile(ms, 99)), 4),
-            "max_ms": round(max(ms), 4), "n": len(ms)}
+    return {
+        "p50_ms": round(statistics.median(ms), 4),
+        "p99_ms": round(float(np.percentile(ms, 99)), 4),
+        "max_ms": round(max(ms), 4),
+        "n": len(ms),
+    }
 
 
 def udp_rtts(port: int, n: int, period: float) -> list[float]:
@@ -54,7 +58,7 @@ def udp_rtts(port: int, n: int, period: float) -> list[float]:
             try:
                 while s.recv(64) != msg:
                     pass
-            except socket.timeout:
+            except TimeoutError:
                 continue
             out.append((time.perf_counter() - t0) * 1e3)
             time.sleep(max(0.0, period - (time.perf_counter() - t0)))
@@ -68,6 +72,7 @@ def raw_echo(endpoint: str, table: str) -> None:
     s.declare_subscriber(f"bench/{table}/ping", lambda smp: pub.put(smp.payload))
     stop = threading.Event()
     import signal
+
     signal.signal(signal.SIGTERM, lambda *a: stop.set())
     stop.wait(600)
     s.close()
@@ -86,8 +91,9 @@ class _Arrivals:
 
 
 def _spawn(*argv: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", *argv], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            stdin=subprocess.DEVNULL)
+    return subprocess.Popen(
+        [sys.executable, "-m", *argv], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL
+    )
 
 
 def _stop(p: subprocess.Popen) -> None:
@@ -105,8 +111,20 @@ def bench_latency(samples: int = 6000, rate_hz: float = 500.0, table: str = "ben
     port, udp_port = _free(socket.SOCK_STREAM), _free(socket.SOCK_DGRAM)
     endpoint = f"tcp/127.0.0.1:{port}"
     session = open_session(listen=[endpoint])
-    agent = _spawn("papac_net.cli", "agent", "--table", table, "--connect", endpoint, "--listen", "tcp/127.0.0.1:0",
-                   "--trigger", "sample", "--udp-echo", str(udp_port))
+    agent = _spawn(
+        "papac_net.cli",
+        "agent",
+        "--table",
+        table,
+        "--connect",
+        endpoint,
+        "--listen",
+        "tcp/127.0.0.1:0",
+        "--trigger",
+        "sample",
+        "--udp-echo",
+        str(udp_port),
+    )
     echo = _spawn("papac_net.bench_latency", "--echo", endpoint, table)
     setpoints, pongs = _Arrivals(), _Arrivals()
 
@@ -121,10 +139,13 @@ def bench_latency(samples: int = 6000, rate_hz: float = 500.0, table: str = "ben
 
     def on_pong(sample) -> None:
         pongs.mark(bytes(sample.payload.to_bytes()), time.perf_counter())
+
     try:
         token = session.liveliness().declare_token(c.alive_key(table, "tracker", "human"))
-        subs = [session.declare_subscriber(c.agent_setpoint_key(table, "papac"), on_setpoint),
-                session.declare_subscriber(f"bench/{table}/pong", on_pong)]
+        subs = [
+            session.declare_subscriber(c.agent_setpoint_key(table, "papac"), on_setpoint),
+            session.declare_subscriber(f"bench/{table}/pong", on_pong),
+        ]
         hand = Outbox(c.Kind.TRACKER_HAND, session.declare_publisher(c.tracker_hand_key(table, "human")).put)
         ping = session.declare_publisher(f"bench/{table}/ping").put
         # Warm up until both answer (session discovery, imports).
@@ -142,7 +163,7 @@ def bench_latency(samples: int = 6000, rate_hz: float = 500.0, table: str = "ben
         period = 1.0 / rate_hz
         for i in range(samples):
             # One round trip each way per period, in alternating order.
-            for which in ((0, 1) if i % 2 == 0 else (1, 0)):
+            for which in (0, 1) if i % 2 == 0 else (1, 0):
                 t_next = time.perf_counter() + period / 2
                 if which == 0:
                     seq, arr = hand.next_seq, setpoints
@@ -172,12 +193,18 @@ def bench_latency(samples: int = 6000, rate_hz: float = 500.0, table: str = "ben
         _stop(agent)
         session.close()
     z, u, r = _figures(agent_ms), _figures(udp), _figures(raw_ms)
-    return {"bench": "latency", "samples_sent": samples, "rate_hz": rate_hz,
-            "zenoh_sample_to_setpoint": z, "zenoh_raw_echo": r, "udp_echo_floor": u,
-            "answered_share": round(len(agent_ms) / samples, 4),
-            "ratio_to_raw_zenoh": {"p50": round(z["p50_ms"] / r["p50_ms"], 2), "p99": round(z["p99_ms"] / r["p99_ms"], 2)},
-            "ratio_to_udp": {"p50": round(z["p50_ms"] / u["p50_ms"], 2), "p99": round(z["p99_ms"] / u["p99_ms"], 2)},
-            "goal_ratio_to_raw_zenoh": 1.3}
+    return {
+        "bench": "latency",
+        "samples_sent": samples,
+        "rate_hz": rate_hz,
+        "zenoh_sample_to_setpoint": z,
+        "zenoh_raw_echo": r,
+        "udp_echo_floor": u,
+        "answered_share": round(len(agent_ms) / samples, 4),
+        "ratio_to_raw_zenoh": {"p50": round(z["p50_ms"] / r["p50_ms"], 2), "p99": round(z["p99_ms"] / r["p99_ms"], 2)},
+        "ratio_to_udp": {"p50": round(z["p50_ms"] / u["p50_ms"], 2), "p99": round(z["p99_ms"] / u["p99_ms"], 2)},
+        "goal_ratio_to_raw_zenoh": 1.3,
+    }
 
 
 if __name__ == "__main__":

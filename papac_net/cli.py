@@ -20,13 +20,18 @@ def _jsonable(d: dict[str, object]) -> dict[str, object]:
 def _load(args: argparse.Namespace):
     from papac_net.model import ModelParams
     from papac_net.task import load_task_config
+
     return load_toml(ModelParams, args.params), load_task_config(args.layout)
 
 
 def _sim_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--partner", choices=("human", "papac"), default="human", help="who PAPAc works with")
-    p.add_argument("--agent", choices=("papac", "human"), default="papac",
-                   help="what drives the agent's seat (human: two simulated humans, the paper's baseline)")
+    p.add_argument(
+        "--agent",
+        choices=("papac", "human"),
+        default="papac",
+        help="what drives the agent's seat (human: two simulated humans, the paper's baseline)",
+    )
     p.add_argument("--trials", type=int, default=None, help="trials in all (default: the layout's protocol, 2 x 150)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--layout", type=Path, default=None, help="layout TOML (default: the shipped one)")
@@ -43,6 +48,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     bar = None
     if sys.stderr.isatty():
         from tqdm import tqdm
+
         bar = tqdm(total=total, unit="trial", desc="papac sim", file=sys.stderr)
     last = [0]
 
@@ -51,8 +57,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
             bar.update(n - last[0])
             last[0] = n
 
-    res = run_sim(params, cfg, trials=args.trials, seed=args.seed, partner=args.partner, progress=progress,
-                  agent_model=args.agent)
+    res = run_sim(
+        params, cfg, trials=args.trials, seed=args.seed, partner=args.partner, progress=progress, agent_model=args.agent
+    )
     if bar is not None:
         bar.close()
     summary = summarise(res)
@@ -70,6 +77,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 def _one_session(job: tuple) -> dict[str, object]:
     from papac_net.sim import run_sim, summarise
+
     params, cfg, trials, seed, partner, agent = job
     return summarise(run_sim(params, cfg, trials=trials, seed=seed, partner=partner, agent_model=agent))
 
@@ -89,15 +97,18 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from papac_net import bench
+
     if args.what == "step":
         out = bench.bench_step()
     elif args.what == "loop":
         out = plugins.load("papac.benches", "loop")(seconds=args.seconds, driver=args.driver)
     elif args.what == "latency":
         from papac_net.bench_latency import bench_latency
+
         out = bench_latency(samples=args.samples)
     elif args.what == "codec":
         from papac_net.bench_codec import bench_codec
+
         out = bench_codec()
     else:
         out = bench.bench_sim(trials=args.trials, seed=args.seed)
@@ -107,6 +118,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_params(args: argparse.Namespace) -> int:
     from papac_net.docs import parameters_markdown
+
     print(parameters_markdown())
     return 0
 
@@ -142,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from papac_net import demo
     from papac_net.nodes import agent_node, task_node
+
     commands = [("task", task_node), ("agent", agent_node), ("demo", demo)]
     # The bridges (and a lab's own packages) are plug-ins: papac_net never imports them.
     commands += [(name, plugins.load("papac.commands", name)) for name in plugins.names("papac.commands")]

@@ -32,8 +32,9 @@ import operator
 import re
 import tomllib
 import typing
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable, TypeVar
+from typing import Any, TypeVar
 
 T = TypeVar("T")
 
@@ -45,7 +46,11 @@ class ConfigError(ValueError):
 # ----------------------------------------------------------------- the check vocabulary
 
 _OPS: dict[str, Callable[[float, float], bool]] = {
-    "<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
+    "<": operator.lt,
+    "<=": operator.le,
+    ">": operator.gt,
+    ">=": operator.ge,
+}
 
 # Named constraints, as the terms they stand for.
 _NAMED: dict[str, str] = {"positive": "> 0", "nonneg": ">= 0", "unit": "[0, 1]", "any": ""}
@@ -60,11 +65,11 @@ class _Rule:
     """One term of a check: every (op, bound) must hold; ``bound`` a number or a sibling field's name."""
 
     tests: tuple[tuple[str, float | str], ...]
-    shown: str   # as the docs' constraint column shows it
+    shown: str  # as the docs' constraint column shows it
     reason: str  # "must be ..." in a refusal (field bounds add the sibling's value)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _rules(check: str) -> tuple[_Rule, ...]:
     """Parse a ``check`` string; KeyError for a term outside the vocabulary."""
     rules = []
@@ -98,6 +103,7 @@ def param(default: Any, unit: str, source: str, check: str = "any", doc: str = "
 
 
 # ----------------------------------------------------------------- types
+
 
 def _label(key: str, i: int, axes: str) -> str:
     return f"{key}[{axes[i]}]" if i < len(axes) else f"{key}[{i}]"
@@ -141,12 +147,13 @@ def _coerce(key: str, value: Any, hint: Any, axes: str = "") -> Any:
     raise TypeError(f"unsupported parameter type {hint!r} at {key}")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _hints(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
 # ----------------------------------------------------------------- the checker
+
 
 def _check_values(cls: type, values: dict[str, Any], prefix: str) -> None:
     """Refuse (ConfigError) a leaf value of ``values`` (field name -> coerced value) outside its check."""
@@ -203,6 +210,7 @@ def check_params(obj: Any, prefix: str | None = None) -> None:
 
 
 # ----------------------------------------------------------------- the loader
+
 
 def _convert(key: str, value: Any, hint: Any, axes: str, base: Any = None) -> Any:
     if dataclasses.is_dataclass(hint):
@@ -281,5 +289,7 @@ def markdown_table(obj: Any, prefix: str = "") -> list[str]:
         else:
             shown = str(value)
         check = ", ".join(r.shown for r in _rules(m.get("check", "any")))
-        rows.append(f"| `{key}` | {shown} | {m.get('unit', '')} | {check} | {m.get('source', '')} | {m.get('doc', '')} |")
+        rows.append(
+            f"| `{key}` | {shown} | {m.get('unit', '')} | {check} | {m.get('source', '')} | {m.get('doc', '')} |"
+        )
     return rows

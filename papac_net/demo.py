@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from papac_net.model import SubMovement
-from papac_net.sim import AGENT, SimResult, summarise
 from papac_net.nodes.task_node import record_from_json
 from papac_net.plugins import load
+from papac_net.sim import AGENT, SimResult, summarise
 
 AGENT_ID, HUMAN_ID = AGENT, "human"
 
@@ -50,8 +50,9 @@ class Child:
 
     def start(self) -> None:
         self.log = self.log_path.open("ab")
-        self.proc = subprocess.Popen(self.argv, stdout=self.log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, start_new_session=True)
+        self.proc = subprocess.Popen(
+            self.argv, stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
+        )
 
     def stop(self, timeout: float = 5.0) -> None:
         p = self.proc
@@ -92,14 +93,54 @@ def build_children(args: argparse.Namespace, run_dir: Path, port: int) -> list[C
     when a driver is asked for."""
     listen, connect = f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{port}"
     common = ["--table", args.table]
-    task = ["task", *common, "--listen", listen, "--seed", str(args.seed), "--records", str(run_dir / "trials.jsonl"),
-            "--agent", AGENT_ID, "--actor", HUMAN_ID]
+    task = [
+        "task",
+        *common,
+        "--listen",
+        listen,
+        "--seed",
+        str(args.seed),
+        "--records",
+        str(run_dir / "trials.jsonl"),
+        "--agent",
+        AGENT_ID,
+        "--actor",
+        HUMAN_ID,
+    ]
     if args.trials is not None:
         task += ["--trials", str(args.trials)]
-    agent = ["agent", *common, "--connect", connect, "--listen", "tcp/127.0.0.1:0", "--id", AGENT_ID,
-             "--actor", HUMAN_ID, "--seed", str(args.seed * 3 + 1), "--log-dir", str(run_dir)]
-    tracker = ["tracker-bridge", *common, "--connect", connect, "--listen", "tcp/127.0.0.1:0", "--source", "sim",
-               "--actor", HUMAN_ID, "--agent", AGENT_ID, "--seed", str(args.seed * 3 + 2)]
+    agent = [
+        "agent",
+        *common,
+        "--connect",
+        connect,
+        "--listen",
+        "tcp/127.0.0.1:0",
+        "--id",
+        AGENT_ID,
+        "--actor",
+        HUMAN_ID,
+        "--seed",
+        str(args.seed * 3 + 1),
+        "--log-dir",
+        str(run_dir),
+    ]
+    tracker = [
+        "tracker-bridge",
+        *common,
+        "--connect",
+        connect,
+        "--listen",
+        "tcp/127.0.0.1:0",
+        "--source",
+        "sim",
+        "--actor",
+        HUMAN_ID,
+        "--agent",
+        AGENT_ID,
+        "--seed",
+        str(args.seed * 3 + 2),
+    ]
     for extra in (task, agent, tracker):
         if args.layout is not None:
             extra += ["--layout", str(args.layout)]
@@ -109,8 +150,22 @@ def build_children(args: argparse.Namespace, run_dir: Path, port: int) -> list[C
     nodes = [("task", task), ("agent", agent), ("tracker", tracker)]
     if args.driver != "none":
         agent.append("--bridged")
-        bridge = ["motion-bridge", *common, "--connect", connect, "--listen", "tcp/127.0.0.1:0", "--id", AGENT_ID,
-                  "--actor", HUMAN_ID, "--driver", args.driver, "--stats", str(run_dir / "bridge-stats.json")]
+        bridge = [
+            "motion-bridge",
+            *common,
+            "--connect",
+            connect,
+            "--listen",
+            "tcp/127.0.0.1:0",
+            "--id",
+            AGENT_ID,
+            "--actor",
+            HUMAN_ID,
+            "--driver",
+            args.driver,
+            "--stats",
+            str(run_dir / "bridge-stats.json"),
+        ]
         if args.motion_config is not None:
             bridge += ["--config", str(args.motion_config)]
         if args.layout is not None:
@@ -136,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
     bar = None
     if sys.stderr.isatty():
         from tqdm import tqdm
+
         bar = tqdm(total=total, unit="trial", desc="papac demo", file=sys.stderr)
     interrupted = False
 
@@ -151,6 +207,7 @@ def run(args: argparse.Namespace) -> int:
 
     def write_pids() -> None:  # for operators (and tests) who need to find a child
         (run_dir / "pids.json").write_text(json.dumps({ch.name: ch.proc.pid for ch in children if ch.proc}))
+
     watch = None
     try:
         for ch in children:
@@ -198,8 +255,15 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
     records = read_records(run_dir / "trials.jsonl")
     subs = read_submovements(run_dir / f"submovements-{AGENT_ID}.jsonl")
-    res = SimResult(args.seed, total, "papac-human (network)", records, {AGENT_ID: subs},
-                    time.monotonic() - t_start, actors=(AGENT_ID, HUMAN_ID))
+    res = SimResult(
+        args.seed,
+        total,
+        "papac-human (network)",
+        records,
+        {AGENT_ID: subs},
+        time.monotonic() - t_start,
+        actors=(AGENT_ID, HUMAN_ID),
+    )
     summary = summarise(res)
     summary["restarts"] = {ch.name: ch.restarts for ch in children}
     if watch is not None:
@@ -225,6 +289,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--restart", action="store_true", help="restart children that die")
     p.add_argument("--max-restarts", type=int, default=5)
     p.add_argument("--timeout", type=float, default=0.0, help="give up after this many seconds (0: never)")
-    p.add_argument("--driver", choices=("none", "avatar", "sim-arm"), default="none",
-                   help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)")
+    p.add_argument(
+        "--driver",
+        choices=("none", "avatar", "sim-arm"),
+        default="none",
+        help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)",
+    )
     p.add_argument("--motion-config", type=Path, default=None, help="motion bridge TOML")

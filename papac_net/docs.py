@@ -36,13 +36,27 @@ def parameters_markdown() -> str:
     mp = ModelParams()
     # The integrator is ModelParams' only leaf field; agent and human get their own sections.
     integrator = [r for r in markdown_table(mp, "") if r.startswith("| `dt` ")]
-    parts = [INTRO, "## Model: integrator", _HEAD, *integrator,
-             "", "## Model: PAPAc (`[agent.*]`)", _HEAD, *markdown_table(mp.agent, "agent"),
-             "", "## Model: simulated human (`[human.*]`)",
-             "Same keys as PAPAc; the defaults differ where shown (delay, noise, speed, pass clusters).",
-             "", _HEAD, *markdown_table(mp.human, "human"),
-             "", "## Layout and protocol (layout file)", _HEAD, *markdown_table(TaskConfig(), ""),
-             ""]
+    parts = [
+        INTRO,
+        "## Model: integrator",
+        _HEAD,
+        *integrator,
+        "",
+        "## Model: PAPAc (`[agent.*]`)",
+        _HEAD,
+        *markdown_table(mp.agent, "agent"),
+        "",
+        "## Model: simulated human (`[human.*]`)",
+        "Same keys as PAPAc; the defaults differ where shown (delay, noise, speed, pass clusters).",
+        "",
+        _HEAD,
+        *markdown_table(mp.human, "human"),
+        "",
+        "## Layout and protocol (layout file)",
+        _HEAD,
+        *markdown_table(TaskConfig(), ""),
+        "",
+    ]
     # Plug-ins document their own parameters (papac_net never imports bridges/).
     for name in plugins.names("papac.parameters"):
         heading, params = plugins.load("papac.parameters", name)()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import statistics
-from typing import Sequence
+from collections.abc import Sequence
 
 from papac_net.sim import PAPER
 
@@ -19,8 +19,7 @@ def results_table(summary: dict[str, object]) -> str:
     rows = [
         ("share of trials picked up first", "pick_share", _pct(s["agent_pick_share"])),  # type: ignore[arg-type]
         ("passes when it picked up first", "pass_rate", _pct(s["agent_pass_rate"])),  # type: ignore[arg-type]
-        ("trial completion time", "trial_time_s",
-         f"{s['trial_time_mean_s']:.2f} s (SD {s['trial_time_sd_s']:.2f})"),
+        ("trial completion time", "trial_time_s", f"{s['trial_time_mean_s']:.2f} s (SD {s['trial_time_sd_s']:.2f})"),
     ]
     head = f"{'measure':34s} {'human-human':>16s} {'PAPAc-human':>16s} {'this run':>18s}"
     lines = [head, "-" * len(head)]
@@ -31,11 +30,15 @@ def results_table(summary: dict[str, object]) -> str:
         else:
             hh, ph = f"{_pct(hh_m)} (SD {_pct(hh_sd)})", f"{_pct(ph_m)} (SD {_pct(ph_sd)})"
         lines.append(f"{name:34s} {hh:>16s} {ph:>16s} {mine:>18s}")
-    lines.append(f"{'speed peak in first half':34s} {'(most)':>16s} {'(most)':>16s} "
-                 f"{_pct(s['peak_speed_first_half_share']):>18s}")  # type: ignore[arg-type]
-    lines.append(f"trials completed: {s['trials_completed']} of {s['trials_requested']}   "
-                 f"partner picked first: {_pct(s['partner_pick_share'])}   "  # type: ignore[arg-type]
-                 f"partner passes: {_pct(s['partner_pass_rate'])}   seed {s['seed']}")  # type: ignore[arg-type]
+    lines.append(
+        f"{'speed peak in first half':34s} {'(most)':>16s} {'(most)':>16s} "
+        f"{_pct(s['peak_speed_first_half_share']):>18s}"
+    )  # type: ignore[arg-type]
+    lines.append(
+        f"trials completed: {s['trials_completed']} of {s['trials_requested']}   "
+        f"partner picked first: {_pct(s['partner_pick_share'])}   "  # type: ignore[arg-type]
+        f"partner passes: {_pct(s['partner_pass_rate'])}   seed {s['seed']}"
+    )  # type: ignore[arg-type]
     return "\n".join(lines)
 
 
@@ -60,6 +63,8 @@ def fidelity_table(summaries: Sequence[dict[str, object]]) -> str:
         vals = [float(s[key]) for s in summaries]  # type: ignore[arg-type]
         sd = statistics.stdev(vals) if len(vals) > 1 else 0.0
         per = " ".join(fmt.format(v) for v in vals)
-        lines.append(f"| {name} | {fmt.format(statistics.fmean(vals))} | {fmt.format(sd)} | "
-                     f"{fmt.format(min(vals))} | {fmt.format(max(vals))} | {per} |")
+        lines.append(
+            f"| {name} | {fmt.format(statistics.fmean(vals))} | {fmt.format(sd)} | "
+            f"{fmt.format(min(vals))} | {fmt.format(max(vals))} | {per} |"
+        )
     return "\n".join(lines)

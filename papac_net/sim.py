@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import math
 import statistics
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Protocol
 
 from papac_net.model import Disc, HandAgent, ModelParams, Perception, Seat, SimulatedHuman, SubMovement
 from papac_net.task import Task, TaskConfig, TrialRecord
@@ -43,8 +44,9 @@ class SimResult:
     actors: tuple[str, str] = (AGENT, PARTNER)  # (agent seat, partner) names in the records
 
 
-def fill_perception(per: Perception, me: str, task: "TaskLike", co: tuple[float, float, float, float] | None,
-                    present: bool = True) -> None:
+def fill_perception(
+    per: Perception, me: str, task: TaskLike, co: tuple[float, float, float, float] | None, present: bool = True
+) -> None:
     """Turn the task state into what ``me`` perceives.
 
     ``task`` is a :class:`~papac_net.task.Task` or anything with its state attributes
@@ -100,9 +102,16 @@ def make_hand(model: str, params: ModelParams, seed: int) -> HandAgent:
     raise ValueError(f"unknown model {model!r} (human or papac)")
 
 
-def run_sim(params: ModelParams, task_cfg: TaskConfig, trials: int | None = None, seed: int = 0,
-            partner: str = "human", progress: Callable[[int], None] | None = None,
-            path_dt: float = 0.01, agent_model: str = "papac") -> SimResult:
+def run_sim(
+    params: ModelParams,
+    task_cfg: TaskConfig,
+    trials: int | None = None,
+    seed: int = 0,
+    partner: str = "human",
+    progress: Callable[[int], None] | None = None,
+    path_dt: float = 0.01,
+    agent_model: str = "papac",
+) -> SimResult:
     """Run one session; ``progress`` is called with the number of trials ended so far.
 
     The first seat is PAPAc's (``agent_model="human"`` puts a second simulated human
@@ -141,8 +150,14 @@ def run_sim(params: ModelParams, task_cfg: TaskConfig, trials: int | None = None
         t = step_count * dt  # no accumulated rounding over a 20-minute session
     agent.finish()
     other.finish()
-    return SimResult(seed, task.trials_total, f"{agent_model}-{partner}", task.records,
-                     {AGENT: agent.submovements, PARTNER: other.submovements}, t)
+    return SimResult(
+        seed,
+        task.trials_total,
+        f"{agent_model}-{partner}",
+        task.records,
+        {AGENT: agent.submovements, PARTNER: other.submovements},
+        t,
+    )
 
 
 def _movements(subs: list[SubMovement]) -> list[SubMovement]:
@@ -182,10 +197,11 @@ def summarise(res: SimResult) -> dict[str, object]:
         "trial_time_sd_s": statistics.stdev(durations) if len(durations) > 1 else math.nan,
         "peak_speed_first_half_share": len(early) / len(moves) if moves else math.nan,
         "partner_peak_speed_first_half_share": (
-            sum(1 for s in p_moves if s.t_peak - s.t0 <= 0.5 * (s.t_end - s.t0)) / len(p_moves)
-            if p_moves else math.nan),
+            sum(1 for s in p_moves if s.t_peak - s.t0 <= 0.5 * (s.t_end - s.t0)) / len(p_moves) if p_moves else math.nan
+        ),
         "initial_heading_error_mean_deg": (
-            math.degrees(statistics.fmean(s.heading_error0 for s in moves)) if moves else math.nan),
+            math.degrees(statistics.fmean(s.heading_error0 for s in moves)) if moves else math.nan
+        ),
         "path_curvature_mean": statistics.fmean(curv) if curv else math.nan,
         "submovements": len(moves),
         "sim_time_s": res.sim_time_s,

@@ -13,8 +13,8 @@ from typing import Any
 
 import pytest
 import zenoh
-
 from netutil import Child, Procs, Watch, free_tcp_port
+
 from papac_net.wire import session as ws
 
 WATCH = pytest.StashKey[Watch]()
@@ -74,6 +74,7 @@ def sessions():
         s = ws.open_session(**kw)
         opened.append(s)
         return s
+
     yield open_
     for s in opened:
         if not s.is_closed():

@@ -18,15 +18,22 @@ produce (a 1 mm jump is a 1e6 m/s^3 third difference).
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from bridges.motion.limits import MotionLimits
 
 
-def check_stream(p: Sequence, v: Sequence, a: Sequence, braking: Sequence[bool], dt: float,
-                 limits: MotionLimits | None = None, vcap: Sequence[float | None] | None = None) -> None:
+def check_stream(
+    p: Sequence,
+    v: Sequence,
+    a: Sequence,
+    braking: Sequence[bool],
+    dt: float,
+    limits: MotionLimits | None = None,
+    vcap: Sequence[float | None] | None = None,
+) -> None:
     """Assert the stream stays within ``limits``; ``braking[k]``: interval (k-1, k) may use the
     braking limits; ``vcap[k]``: a velocity scale that must hold at sample k, or None."""
     lim = limits if limits is not None else MotionLimits()

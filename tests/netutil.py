@@ -16,7 +16,6 @@ from __future__ import annotations
 import copy
 import json
 import queue
-import re
 import signal
 import socket
 import subprocess
@@ -24,8 +23,9 @@ import sys
 import textwrap
 import threading
 import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import msgpack
 
@@ -85,7 +85,7 @@ def tracebacks(text: str, max_lines: int = 40) -> list[str]:
         if TRACEBACK not in line:
             continue
         block = [line]
-        for nxt in lines[i + 1:i + 1 + max_lines]:
+        for nxt in lines[i + 1 : i + 1 + max_lines]:
             block.append(nxt)
             # The exception line is the first unindented line after the frames.
             if nxt and not nxt[0].isspace() and TRACEBACK not in nxt:
@@ -119,9 +119,13 @@ class Watch:
 
     def add_dir(self, path: Path, pattern: str = "*.log") -> None:
         """Every log file in ``path`` when the test ends (``papac demo --out``)."""
+
         def read() -> list[tuple[str, str]]:
-            return [(str(p.relative_to(path.parent)), p.read_text(errors="replace"))
-                    for p in sorted(Path(path).glob(pattern))]
+            return [
+                (str(p.relative_to(path.parent)), p.read_text(errors="replace"))
+                for p in sorted(Path(path).glob(pattern))
+            ]
+
         self.add(read)
 
     def stop(self) -> None:
@@ -135,8 +139,10 @@ class Watch:
             for name, text in source():
                 tbs = tracebacks(text)
                 if tbs:
-                    found.append(f"child {name!r} printed {len(tbs)} traceback(s); the first:\n"
-                                 + textwrap.indent(tbs[0], "    "))
+                    found.append(
+                        f"child {name!r} printed {len(tbs)} traceback(s); the first:\n"
+                        + textwrap.indent(tbs[0], "    ")
+                    )
         return found
 
 
@@ -188,13 +194,20 @@ class Child:
     """A ``sys.executable -c`` process whose stdout and stderr lines are read on threads."""
 
     def __init__(self, code: str) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(code)], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", textwrap.dedent(code)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         self.lines: queue.Queue[str] = queue.Queue()
         self.out: list[str] = []  # every stdout line, for the traceback check
         self.err: list[str] = []
-        self._readers = [threading.Thread(target=self._read, daemon=True),
-                         threading.Thread(target=self._read_err, daemon=True)]
+        self._readers = [
+            threading.Thread(target=self._read, daemon=True),
+            threading.Thread(target=self._read_err, daemon=True),
+        ]
         for t in self._readers:
             t.start()
 
@@ -260,14 +273,26 @@ def _set(d: dict, path: tuple[str, ...], value: Any) -> dict:
 GOOD: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
     "tracker_hand": ({"p": [0.1, 0.2, 0.0]}, ("p",)),
     "hand_actual": ({"p": [0.3, 0.15, 0.0], "vel": [0.0, 0.0, 0.0]}, ("p",)),
-    "task_state": ({"trial": 0, "block": 0, "phase": "free",
-                    "disc": {"p": [-0.6, 0.4, 0.0], "holder": None, "passed_by": None},
-                    "target": {"index": 2, "p": [0.6, 0.418]}, "sides": {"papac": "A", "human": "B"},
-                    "trials_completed": 0, "trials_total": 4, "received": False,
-                    "hands": {"papac": [0.3, 0.15, 0.0], "human": [0.3, 0.686, 0.0]}}, ("disc", "p")),
+    "task_state": (
+        {
+            "trial": 0,
+            "block": 0,
+            "phase": "free",
+            "disc": {"p": [-0.6, 0.4, 0.0], "holder": None, "passed_by": None},
+            "target": {"index": 2, "p": [0.6, 0.418]},
+            "sides": {"papac": "A", "human": "B"},
+            "trials_completed": 0,
+            "trials_total": 4,
+            "received": False,
+            "hands": {"papac": [0.3, 0.15, 0.0], "human": [0.3, 0.686, 0.0]},
+        },
+        ("disc", "p"),
+    ),
     "agent_setpoint": ({"p": [0.3, 0.15, 0.0], "vel": [0.0, 0.0, 0.0], "src_seq": -1}, ("p",)),
-    "bridge_state": ({"mode": "tracking", "separation_m": 0.5, "s_p_m": 0.2, "v_scale": 1.0, "counters": {}},
-                     ("separation_m",)),
+    "bridge_state": (
+        {"mode": "tracking", "separation_m": 0.5, "s_p_m": 0.2, "v_scale": 1.0, "counters": {}},
+        ("separation_m",),
+    ),
 }
 
 
@@ -290,6 +315,7 @@ def malformed(kind: str = "tracker_hand") -> dict[str, bytes]:
             if v is ...:
                 del d[k]
         return msgpack.packb(d)
+
     is_vec = isinstance(_get(good, vec), list)
     n = len(_get(good, vec)) if is_vec else 0
     out = {
@@ -347,27 +373,42 @@ def absurd(kind: str) -> dict[str, bytes]:
     def raw(**kw: Any) -> bytes:  # a valid payload edited after encoding (``...`` deletes)
         d = {**msgpack.unpackb(enc()), **kw}
         return msgpack.packb({k: v for k, v in d.items() if v is not ...})
+
     if kind in ("tracker_hand", "hand_actual"):
-        return {"far": enc(p=[9.0, -9.0, 9.5]), "fast": enc(p=[0.1, 0.2, 0.0], vel=[49.0, -49.0, 49.0]),
-                "no_vel": enc(p=[0.2, 0.3, 0.0], vel=None) if kind == "tracker_hand" else raw(vel=...),
-                "nil_vel": raw(vel=None), "extra": raw(colour="red", nested={"a": [1, 2]}),
-                "t_zero": enc(t=0.0), "seq_max": enc(seq=2**64 - 1)}
+        return {
+            "far": enc(p=[9.0, -9.0, 9.5]),
+            "fast": enc(p=[0.1, 0.2, 0.0], vel=[49.0, -49.0, 49.0]),
+            "no_vel": enc(p=[0.2, 0.3, 0.0], vel=None) if kind == "tracker_hand" else raw(vel=...),
+            "nil_vel": raw(vel=None),
+            "extra": raw(colour="red", nested={"a": [1, 2]}),
+            "t_zero": enc(t=0.0),
+            "seq_max": enc(seq=2**64 - 1),
+        }
     if kind == "task_state":
-        return {"done_far": enc(phase="done", trial=2**31 - 1, block=2**31 - 1, trials_completed=2**31 - 1,
-                                trials_total=2**31 - 1),
-                "disc_far": enc(disc={"p": [9.0, 9.0, 9.0], "holder": "ghost", "passed_by": "ghost"}),
-                "sides_swapped": enc(sides={"papac": "B", "human": "A"}),
-                "no_disc": enc(phase="held", disc=None, target=None),
-                "no_hands": raw(hands=..., received=...),
-                "nil_optional": raw(hands=None, received=None),
-                "strangers": enc(sides={f"a{i}": "A" for i in range(16)}, hands={}),
-                "extra": raw(colour="red")}
+        return {
+            "done_far": enc(
+                phase="done", trial=2**31 - 1, block=2**31 - 1, trials_completed=2**31 - 1, trials_total=2**31 - 1
+            ),
+            "disc_far": enc(disc={"p": [9.0, 9.0, 9.0], "holder": "ghost", "passed_by": "ghost"}),
+            "sides_swapped": enc(sides={"papac": "B", "human": "A"}),
+            "no_disc": enc(phase="held", disc=None, target=None),
+            "no_hands": raw(hands=..., received=...),
+            "nil_optional": raw(hands=None, received=None),
+            "strangers": enc(sides={f"a{i}": "A" for i in range(16)}, hands={}),
+            "extra": raw(colour="red"),
+        }
     if kind == "agent_setpoint":
-        return {"far": enc(p=[9.0, 9.0, 9.0], vel=[49.0, 49.0, 49.0]), "src_seq_max": enc(src_seq=2**64 - 1),
-                "extra": raw(colour="red")}
+        return {
+            "far": enc(p=[9.0, 9.0, 9.0], vel=[49.0, 49.0, 49.0]),
+            "src_seq_max": enc(src_seq=2**64 - 1),
+            "extra": raw(colour="red"),
+        }
     if kind == "bridge_state":
-        return {"stop": enc(mode="protective_stop", held=True, separation_m=0.0, s_p_m=1000.0, v_scale=0.0),
-                "keep_out_zero_tail": enc(keep_out={"centre": [0.3, 0.15], "radius": 2.0, "tail": [0.0, 0.0]}),
-                "keep_out_huge": enc(keep_out={"centre": [0.3, 0.15], "radius": 2.0, "tail": [1.0, 0.0]}),
-                "nil_optional": raw(held=None, keep_out=None), "extra": raw(colour="red")}
+        return {
+            "stop": enc(mode="protective_stop", held=True, separation_m=0.0, s_p_m=1000.0, v_scale=0.0),
+            "keep_out_zero_tail": enc(keep_out={"centre": [0.3, 0.15], "radius": 2.0, "tail": [0.0, 0.0]}),
+            "keep_out_huge": enc(keep_out={"centre": [0.3, 0.15], "radius": 2.0, "tail": [1.0, 0.0]}),
+            "nil_optional": raw(held=None, keep_out=None),
+            "extra": raw(colour="red"),
+        }
     raise ValueError(kind)

@@ -15,10 +15,14 @@ def _agent(params=P.agent, seed=0):
     return a
 
 
-def _solo_or_paired(present: bool, trials=10, targets=None, seed=0, layout=Layout()):
+DEFAULT_LAYOUT = Layout()
+
+
+def _solo_or_paired(present: bool, trials=10, targets=None, seed=0, layout=DEFAULT_LAYOUT):
     """PAPAc at the table; the co-actor's hand is parked at its rest and never moves."""
-    task = Task(layout, Protocol(blocks=1, inter_trial_s=0.2, block_pause_s=0.0), ("papac", "other"),
-                trials=trials, seed=seed)
+    task = Task(
+        layout, Protocol(blocks=1, inter_trial_s=0.2, block_pause_s=0.0), ("papac", "other"), trials=trials, seed=seed
+    )
     if targets is not None:
         task.schedule = [(0, targets) for _ in range(trials)]
     agent, other = _agent(seed=seed), _agent(seed=seed + 1)
@@ -65,8 +69,9 @@ def _approach_speed(slowing: bool) -> float:
     a = _agent(params)
     a.seat(Seat("A", (0.3, 0.15), (0.0, 0.0)), place_at_rest=True)
     a.phi = math.pi  # heading -x toward the disc
-    per = Perception(disc=Disc.FREE, disc_x=-0.6, disc_y=0.15, coactor_present=True, coactor_known=True,
-                     co_vx=1.5, co_vy=0.0)
+    per = Perception(
+        disc=Disc.FREE, disc_x=-0.6, disc_y=0.15, coactor_present=True, coactor_known=True, co_vx=1.5, co_vy=0.0
+    )
     a.x_s = -1.0
     for _ in range(600):
         per.co_x, per.co_y = a.x - 0.12, a.y + 0.05  # a hand rushing at it from just ahead
@@ -81,8 +86,9 @@ def test_velocity_term_slows_the_hand_when_an_obstacle_approaches():
 def test_stale_coactor_freezes_the_pick_decision():
     a = _agent()
     a.seat(Seat("A", (0.3, 0.15), (0.0, 0.0)), place_at_rest=True)
-    per = Perception(disc=Disc.FREE, disc_x=-0.6, disc_y=0.42, coactor_present=True, coactor_known=False,
-                     co_x=-0.6, co_y=0.45)
+    per = Perception(
+        disc=Disc.FREE, disc_x=-0.6, disc_y=0.42, coactor_present=True, coactor_known=False, co_x=-0.6, co_y=0.45
+    )
     a.x_s = 0.7
     for _ in range(500):
         a.step(per)
@@ -124,5 +130,5 @@ def test_heading_reset_option_snaps_heading_to_new_goal():
         a.seat(Seat("A", (0.3, 0.15), (0.0, 0.0)), place_at_rest=True)
         a.x_s = -1.0
         a.step(Perception(disc=Disc.FREE, disc_x=-0.6, disc_y=0.42, coactor_present=False))
-        assert (a.submovements == [] and a._current is not None)
+        assert a.submovements == [] and a._current is not None
         assert (a._current.heading_error0 < 0.01) == expect_zero

@@ -18,23 +18,23 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from limitcheck import check_stream
 
+from bridges.motion.bench import measure_step_cost
 from bridges.motion.bridge import (
     BridgeConfig,
     BridgeCore,
     Command,
     Mode,
 )
-from bridges.motion.bench import measure_step_cost
 from bridges.motion.limits import MotionLimits
-from limitcheck import check_stream
 from bridges.motion.separation import SeparationConfig
 from bridges.motion.smoother import Smoother
 from bridges.motion.stopping import stop_from_speed, stoppable_speed
 from papac_net.config import ConfigError, load_toml
 
 DT = 0.001
-T0 = 1000.0   # the monotonic clock is not 0 at start; nothing may assume it is
+T0 = 1000.0  # the monotonic clock is not 0 at start; nothing may assume it is
 LIM = MotionLimits()
 SSM = SeparationConfig()
 CFG = BridgeConfig()
@@ -81,7 +81,9 @@ class StreamChecker:
         else:
             self._since_event += 1
         self._prev_scale = cmd.v_scale
-        self.p.append(cmd.p); self.v.append(cmd.v); self.a.append(cmd.a)
+        self.p.append(cmd.p)
+        self.v.append(cmd.v)
+        self.a.append(cmd.a)
         self.braking.append(self._since_event < SETTLE)
 
     def check(self) -> None:
@@ -94,6 +96,7 @@ def _cmd(p, v=(0.0, 0.0, 0.0), a=(0.0, 0.0, 0.0), mode=Mode.TRACKING, s=1.0) -> 
 
 def test_checker_catches_violations():
     """The checker must fail on streams that break a limit, or passing it proves nothing."""
+
     def accel(acc, n=6, mode=Mode.TRACKING, jump_at=None, s=1.0):
         c = StreamChecker(_cmd((0, 0, 0), a=(acc, 0, 0)))
         for k in range(1, n):
@@ -104,26 +107,26 @@ def test_checker_catches_violations():
 
     c = accel(10.0)
     c.braking = [False] * len(c.braking)
-    c.check()                                            # within the normal 15 m/s^2
+    c.check()  # within the normal 15 m/s^2
     c = accel(20.0)
     c.braking = [False] * len(c.braking)
     with pytest.raises(AssertionError, match="acceleration"):
-        c.check()                                        # above the normal limit
-    accel(20.0, mode=Mode.PROTECTIVE_STOP).check()       # a stop may use the braking limits
+        c.check()  # above the normal limit
+    accel(20.0, mode=Mode.PROTECTIVE_STOP).check()  # a stop may use the braking limits
     with pytest.raises(AssertionError, match="acceleration"):
-        accel(30.0, mode=Mode.PROTECTIVE_STOP).check()   # ... but not more
+        accel(30.0, mode=Mode.PROTECTIVE_STOP).check()  # ... but not more
     with pytest.raises(AssertionError):
-        accel(10.0, jump_at=3).check()                   # a 1 mm jump in position
+        accel(10.0, jump_at=3).check()  # a 1 mm jump in position
     # The braking allowance follows a stop, a drop of v_scale or a fallback for SETTLE
     # periods, and then expires: tracking keeps the normal limits.
     c = StreamChecker(_cmd((0, 0, 0), mode=Mode.PROTECTIVE_STOP, s=0.0))
-    c.add(_cmd((0, 0, 0), mode=Mode.PROTECTIVE_STOP, s=0.0))   # sample 1: a stop
-    for k in range(4 * SETTLE):                                  # sample k + 2
+    c.add(_cmd((0, 0, 0), mode=Mode.PROTECTIVE_STOP, s=0.0))  # sample 1: a stop
+    for k in range(4 * SETTLE):  # sample k + 2
         c.add(_cmd((0, 0, 0), s=1.0 if k < 300 else 0.5), fallback=(k == 700))
     b = c.braking
     assert b[1] and b[SETTLE] and not b[SETTLE + 1]
-    assert not b[301] and b[302] and b[301 + SETTLE] and not b[302 + SETTLE]   # v_scale 1 -> 0.5 at 302
-    assert not b[701] and b[702] and b[701 + SETTLE] and not b[702 + SETTLE]   # a fallback at 702
+    assert not b[301] and b[302] and b[301 + SETTLE] and not b[302 + SETTLE]  # v_scale 1 -> 0.5 at 302
+    assert not b[701] and b[702] and b[701 + SETTLE] and not b[702 + SETTLE]  # a fallback at 702
     # Jerk of 400 m/s^3 on x (normal limit 300, braking 600) right after a stop: allowed;
     # 700 is not.
     for j, ok in ((400.0, True), (700.0, False)):
@@ -141,19 +144,22 @@ def test_checker_catches_violations():
 # --------------------------------------------------------------------- config
 
 
-@pytest.mark.parametrize("kwargs, needle", [
-    ({"rate_hz": 0.0}, "rate_hz"),
-    ({"rate_hz": 5.0}, "rate_hz: must be >= 10"),
-    ({"setpoint_timeout_s": math.nan}, "setpoint_timeout_s"),
-    ({"jump_slack_m": -0.01}, "jump_slack_m"),
-    ({"rebase_after_s": 0.0}, "rebase_after_s"),
-    ({"tracker_timeout_s": math.inf}, "tracker_timeout_s"),
-    ({"workspace_min": (0.0, 0.0)}, "workspace_min"),
-    ({"workspace_max": (0.9, math.nan, 0.3)}, "workspace_max"),
-    ({"workspace_min": (1.0, -0.1, 0.0)}, "workspace_min[x]"),
-    ({"require_human": 1}, "require_human"),
-    ({"held_lag_m": True}, "held_lag_m"),
-])
+@pytest.mark.parametrize(
+    "kwargs, needle",
+    [
+        ({"rate_hz": 0.0}, "rate_hz"),
+        ({"rate_hz": 5.0}, "rate_hz: must be >= 10"),
+        ({"setpoint_timeout_s": math.nan}, "setpoint_timeout_s"),
+        ({"jump_slack_m": -0.01}, "jump_slack_m"),
+        ({"rebase_after_s": 0.0}, "rebase_after_s"),
+        ({"tracker_timeout_s": math.inf}, "tracker_timeout_s"),
+        ({"workspace_min": (0.0, 0.0)}, "workspace_min"),
+        ({"workspace_max": (0.9, math.nan, 0.3)}, "workspace_max"),
+        ({"workspace_min": (1.0, -0.1, 0.0)}, "workspace_min[x]"),
+        ({"require_human": 1}, "require_human"),
+        ({"held_lag_m": True}, "held_lag_m"),
+    ],
+)
 def test_config_refuses_bad_values_naming_the_field(kwargs, needle):
     with pytest.raises(ValueError) as exc:
         BridgeConfig(**kwargs)
@@ -182,7 +188,7 @@ def test_config_loads_from_toml_and_core_checks_consistency(tmp_path):
 def test_stoppable_speed_inverts_the_stopping_distance(axis):
     a, j = float(AMAX[axis]), float(JMAX[axis])
     assert stoppable_speed(0.0, a, j) == 0.0 and stoppable_speed(-1.0, a, j) == 0.0
-    for d in (1e-6, 1e-3, 0.01, 0.03, 0.0375, 0.05, 0.2, 1.5):   # both branches (knee at 37.5 mm on x)
+    for d in (1e-6, 1e-3, 0.01, 0.03, 0.0375, 0.05, 0.2, 1.5):  # both branches (knee at 37.5 mm on x)
         u = stoppable_speed(d, a, j)
         assert stop_from_speed(u, a, j)[1] == pytest.approx(d, rel=1e-9)
 
@@ -204,25 +210,54 @@ def _dist(p, q) -> float:
 
 # --------------------------------------------------------------------- property test
 
-GARBAGE = [(math.nan, 0.0, 0.1), (0.0, math.inf, 0.1), (-math.inf, 0, 0), (1e300, 0.4, 0.1), (0.0, 0.4),
-           (0.0, 0.4, 0.1, 0.0), None, "abc", ("0", "0.4", "0.1"), {"x": 1}, (True, 0.4, 0.1), (10**400, 0, 0),
-           (0.0, None, 0.1), 3.0]
+GARBAGE = [
+    (math.nan, 0.0, 0.1),
+    (0.0, math.inf, 0.1),
+    (-math.inf, 0, 0),
+    (1e300, 0.4, 0.1),
+    (0.0, 0.4),
+    (0.0, 0.4, 0.1, 0.0),
+    None,
+    "abc",
+    ("0", "0.4", "0.1"),
+    {"x": 1},
+    (True, 0.4, 0.1),
+    (10**400, 0, 0),
+    (0.0, None, 0.1),
+    3.0,
+]
 ws_point = st.tuples(st.floats(-0.9, 0.9), st.floats(-0.1, 0.95), st.floats(0.0, 0.3))
 # A workspace point pushed out across one wall by 1e-9 .. 2 m.
 outside_point = st.tuples(ws_point, st.integers(0, 2), st.booleans(), st.floats(1e-9, 2.0)).map(
-    lambda t: tuple((CFG.workspace_max[i] + t[3] if t[2] else CFG.workspace_min[i] - t[3]) if i == t[1] else t[0][i]
-                    for i in range(3)))
+    lambda t: tuple(
+        (CFG.workspace_max[i] + t[3] if t[2] else CFG.workspace_min[i] - t[3]) if i == t[1] else t[0][i]
+        for i in range(3)
+    )
+)
 human_kind = st.sampled_from(["absent", "far", "near", "charging", "stale", "garbage"])
-interval = st.integers(1, 20)   # periods between setpoints (1 kHz .. 50 Hz)
+interval = st.integers(1, 20)  # periods between setpoints (1 kHz .. 50 Hz)
 segment = st.one_of(
     # A smooth stream: sinusoids around a centre, clamped into the workspace (the
     # velocity is not: at the walls it points out, as a careless agent's would).
-    st.tuples(st.just("smooth"), st.integers(50, 600), human_kind, interval, ws_point,
-              st.tuples(st.floats(0, 0.4), st.floats(0, 0.4), st.floats(0, 0.15)), st.floats(0.5, 12.0)),
-    st.tuples(st.just("jump"), st.integers(1, 400), human_kind, interval, ws_point),   # a far stream; long ones re-base
+    st.tuples(
+        st.just("smooth"),
+        st.integers(50, 600),
+        human_kind,
+        interval,
+        ws_point,
+        st.tuples(st.floats(0, 0.4), st.floats(0, 0.4), st.floats(0, 0.15)),
+        st.floats(0.5, 12.0),
+    ),
+    st.tuples(st.just("jump"), st.integers(1, 400), human_kind, interval, ws_point),  # a far stream; long ones re-base
     st.tuples(st.just("gap"), st.integers(0, 300), human_kind),
-    st.tuples(st.just("garbage"), st.integers(1, 60), human_kind, interval, st.sampled_from(range(len(GARBAGE))),
-              st.booleans()),
+    st.tuples(
+        st.just("garbage"),
+        st.integers(1, 60),
+        human_kind,
+        interval,
+        st.sampled_from(range(len(GARBAGE))),
+        st.booleans(),
+    ),
     st.tuples(st.just("outside"), st.integers(1, 60), human_kind, interval, outside_point),
     st.tuples(st.just("wild"), st.integers(1, 100), human_kind, interval, st.integers(0, 2**16)),
 )
@@ -274,8 +309,9 @@ class Harness:
         if self.now - self.last_accept > self.core.config.setpoint_timeout_s + 1e-9:
             assert cmd.mode in STOPS, f"moving on a setpoint {self.now - self.last_accept:.3f} s old"
         if not self.human_seen:
-            assert cmd.mode in ((Mode.TRACKING, Mode.WATCHDOG_STOP) if not self.core.config.require_human
-                                else (Mode.PROTECTIVE_STOP,))
+            assert cmd.mode in (
+                (Mode.TRACKING, Mode.WATCHDOG_STOP) if not self.core.config.require_human else (Mode.PROTECTIVE_STOP,)
+            )
         self.k += 1
         return cmd
 
@@ -286,7 +322,7 @@ def _run_random(segments, require_human: bool, start) -> Harness:
         kind, n, hk = seg[0], seg[1], seg[2]
         p_cmd = h.core.last_command.p
         rng = random.Random(seg[4] if kind == "wild" else n)
-        h_start = (p_cmd[0] + 1.0, p_cmd[1], p_cmd[2])      # charging: from 1 m, at 2 m/s
+        h_start = (p_cmd[0] + 1.0, p_cmd[1], p_cmd[2])  # charging: from 1 m, at 2 m/s
         hpos = h_start
         for i in range(n):
             if kind != "gap" and i % seg[3] == 0:
@@ -306,8 +342,10 @@ def _run_random(segments, require_human: bool, start) -> Harness:
                 elif kind == "outside":
                     assert not h.setpoint(seg[4])
                 else:  # wild: anywhere in the workspace, no consistency
-                    h.setpoint((rng.uniform(-0.9, 0.9), rng.uniform(-0.1, 0.95), rng.uniform(0.0, 0.3)),
-                               (rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-3, 3)))
+                    h.setpoint(
+                        (rng.uniform(-0.9, 0.9), rng.uniform(-0.1, 0.95), rng.uniform(0.0, 0.3)),
+                        (rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-3, 3)),
+                    )
             if i % 8 == 0:
                 p_cmd = h.core.last_command.p
                 if hk == "far":
@@ -332,7 +370,7 @@ def _run_random(segments, require_human: bool, start) -> Harness:
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(segment, min_size=3, max_size=10), st.booleans(), st.booleans(), ws_point)
 def test_random_input_streams_keep_the_command_within_limits(segments, require_human, warm_up, start):
-    if warm_up:   # get past the start-up hold into motion first, so that later segments interrupt it
+    if warm_up:  # get past the start-up hold into motion first, so that later segments interrupt it
         segments = [("smooth", 600, "far", 8, start, (0.3, 0.3, 0.1), 4.0), *segments]
     h = _run_random(segments, require_human, start)
     h.checker.check()
@@ -352,21 +390,30 @@ def test_random_input_streams_keep_the_command_within_limits(segments, require_h
 
 
 def test_handpicked_stream_exercises_every_mode_and_guard():
-    segs = [("smooth", 700, "far", 8, (0.0, 0.4, 0.1), (0.4, 0.3, 0.1), 5.0),
-            ("smooth", 300, "charging", 8, (0.0, 0.4, 0.1), (0.4, 0.3, 0.1), 5.0),
-            ("gap", 300, "absent"),
-            ("smooth", 900, "far", 8, (0.5, 0.4, 0.05), (0.4, 0.3, 0.1), 9.0),  # walls, with outward velocity
-            ("jump", 400, "far", 8, (-0.7, 0.1, 0.2)),
-            ("garbage", 120, "garbage", 3, 0, True),
-            ("outside", 30, "far", 3, (2.0, 0.4, 0.1)),
-            ("smooth", 300, "stale", 8, (0.0, 0.4, 0.1), (0.4, 0.3, 0.1), 5.0),
-            ("wild", 100, "far", 5, 7)]
+    segs = [
+        ("smooth", 700, "far", 8, (0.0, 0.4, 0.1), (0.4, 0.3, 0.1), 5.0),
+        ("smooth", 300, "charging", 8, (0.0, 0.4, 0.1), (0.4, 0.3, 0.1), 5.0),
+        ("gap", 300, "absent"),
+        ("smooth", 900, "far", 8, (0.5, 0.4, 0.05), (0.4, 0.3, 0.1), 9.0),  # walls, with outward velocity
+        ("jump", 400, "far", 8, (-0.7, 0.1, 0.2)),
+        ("garbage", 120, "garbage", 3, 0, True),
+        ("outside", 30, "far", 3, (2.0, 0.4, 0.1)),
+        ("smooth", 300, "stale", 8, (0.0, 0.4, 0.1), (0.4, 0.3, 0.1), 5.0),
+        ("wild", 100, "far", 5, 7),
+    ]
     h = _run_random(segs, True, (0.0, 0.4, 0.1))
     h.checker.check()
     c = h.core.counters
     assert {m.mode for m in h.commands} == set(Mode)
-    for name in ("protective_stops", "watchdog_stops", "rebases", "rejected_jump", "rejected_workspace",
-                 "rejected_non_finite", "human_rejected_malformed"):
+    for name in (
+        "protective_stops",
+        "watchdog_stops",
+        "rebases",
+        "rejected_jump",
+        "rejected_workspace",
+        "rejected_non_finite",
+        "human_rejected_malformed",
+    ):
         assert c[name] >= 1, name
 
 
@@ -403,7 +450,7 @@ def test_watchdog_stops_holds_and_resumes(with_human):
     tripped = h.now - DT
     # The first period whose setpoint is older than the timeout (to rounding of the clock).
     assert CFG.setpoint_timeout_s - 1e-9 < tripped - t_last <= CFG.setpoint_timeout_s + DT + 1e-9
-    stop = Smoother(LIM, DT).stopping(before.p, before.v, before.a)   # ruckig's stop from where it tripped
+    stop = Smoother(LIM, DT).stopping(before.p, before.v, before.a)  # ruckig's stop from where it tripped
     periods = 1
     while _speed(cmd.v) >= 1e-6:
         if with_human and h.k % 8 == 0:
@@ -414,7 +461,7 @@ def test_watchdog_stops_holds_and_resumes(with_human):
     assert periods * DT <= stop.time_s + DT + 1e-9
     assert _dist(cmd.p, stop.stop_point) < 1e-6
     rest = cmd.p
-    for _ in range(1000):   # holds while nothing comes
+    for _ in range(1000):  # holds while nothing comes
         if with_human and h.k % 8 == 0:
             h.human(far)
         cmd = h.step()
@@ -440,22 +487,27 @@ def test_rejected_setpoints_are_counted_and_do_not_move_the_command():
     """Two cores fed the same stream; one also gets garbage, outside and jump setpoints (and
     garbage human samples, which must not end its solo mode): their commands are identical."""
     a, b = Harness(_core()), Harness(_core())
-    bad = {"rejected_non_finite": [(math.nan, 0.4, 0.1), (0.0, math.inf, 0.1)],
-           "rejected_workspace": [(0.0, 0.4, -0.01), (0.95, 0.4, 0.1), (0.0, 1.2, 0.1)],
-           "rejected_jump": [(0.6, 0.4, 0.1), (-0.5, 0.9, 0.3)],
-           "rejected_malformed": [None, (0.0, 0.4), "0,0.4,0.1"]}
+    bad = {
+        "rejected_non_finite": [(math.nan, 0.4, 0.1), (0.0, math.inf, 0.1)],
+        "rejected_workspace": [(0.0, 0.4, -0.01), (0.95, 0.4, 0.1), (0.0, 1.2, 0.1)],
+        "rejected_jump": [(0.6, 0.4, 0.1), (-0.5, 0.9, 0.3)],
+        "rejected_malformed": [None, (0.0, 0.4), "0,0.4,0.1"],
+    }
     extra = [(reason, p) for reason, ps in bad.items() for p in ps]
     for k in range(1500):
         t = k * DT
         if k % 8 == 0:
-            p, v = (0.3 * math.sin(4 * t), 0.4, 0.1 + 0.05 * math.sin(6 * t)), (1.2 * math.cos(4 * t), 0.0, 0.3 * math.cos(6 * t))
+            p, v = (
+                (0.3 * math.sin(4 * t), 0.4, 0.1 + 0.05 * math.sin(6 * t)),
+                (1.2 * math.cos(4 * t), 0.0, 0.3 * math.cos(6 * t)),
+            )
             a.setpoint(p, v)
             b.setpoint(p, v)
         if k % 8 == 4 and k // 8 < 2 * len(extra):
             _, bad_p = extra[(k // 8) % len(extra)]
             assert not b.setpoint(bad_p, (0.0, 0.0, 0.0))
             assert not b.human((math.nan, 0.0, 0.0)) and not b.human((50.0, 0.0, 0.0))
-            assert not b.setpoint((0.0, 0.4, 0.1), (math.nan, 0.0, 0.0))   # a good p with a bad v
+            assert not b.setpoint((0.0, 0.4, 0.1), (math.nan, 0.0, 0.0))  # a good p with a bad v
         assert a.step() == b.step()
     assert b.core.solo
     cb = b.core.counters
@@ -468,7 +520,7 @@ def test_rejected_setpoints_are_counted_and_do_not_move_the_command():
 
 def test_persistent_far_stream_rebases_and_the_approach_stays_within_limits():
     h = Harness(_core(start=(-0.5, 0.3, 0.05)))
-    old, new = (-0.5, 0.3, 0.05), (0.4, 0.6, 0.15)   # 0.9 m apart on x: a jump for 0.44 s
+    old, new = (-0.5, 0.3, 0.05), (0.4, 0.6, 0.15)  # 0.9 m apart on x: a jump for 0.44 s
     for _ in range(500):
         if h.k % 8 == 0:
             h.setpoint(old)
@@ -487,7 +539,7 @@ def test_persistent_far_stream_rebases_and_the_approach_stays_within_limits():
     assert c["rebases"] == 1
     assert CFG.rebase_after_s <= rebased_at - t_switch + 0.5 * DT <= CFG.rebase_after_s + 8 * DT
     assert c["rejected_jump"] == math.ceil((CFG.rebase_after_s - 0.5 * DT) / (8 * DT))
-    assert c["watchdog_stops"] == 1   # no accepted setpoint for 0.2 s: the hand was held meanwhile
+    assert c["watchdog_stops"] == 1  # no accepted setpoint for 0.2 s: the hand was held meanwhile
     cmd = h.commands[-1]
     assert cmd.mode is Mode.TRACKING and _dist(cmd.p, new) < 1e-9
     h.checker.check()
@@ -501,7 +553,7 @@ def test_inconsistent_far_points_never_rebase():
         h.step()
     # Alternating between two far points 0.5 m apart: never a self-consistent stream.  Both
     # stay jumps for (1.6 - 0.02) / 2 = 0.79 s after the last accepted setpoint.
-    for i in range(70):   # 0.56 s
+    for i in range(70):  # 0.56 s
         assert not h.setpoint((0.8, 0.3 + 0.5 * (i % 2), 0.1))
         for _ in range(8):
             h.step()
@@ -518,8 +570,10 @@ def test_held_setpoint_heading_out_of_the_workspace_is_braked_at_the_wall():
     guard brakes it at the wall, never the watchdog's 100 ms later."""
     # The last setpoints are 40 mm above the table at 0.5 m/s down, 150 mm from the x wall at
     # 1.5 m/s out: extrapolated for the watchdog's 100 ms, both would pass the wall.
-    for stream, axis, wall, keep in ((lambda t: ((0.0, 0.4, 0.25 - 0.5 * t), (0.0, 0.0, -0.5)), 2, 0.0, lambda x: x >= 0.04),
-                                     (lambda t: ((-0.75 + 1.5 * t, 0.4, 0.1), (1.5, 0.0, 0.0)), 0, 0.9, lambda x: x <= 0.75)):
+    for stream, axis, wall, keep in (
+        (lambda t: ((0.0, 0.4, 0.25 - 0.5 * t), (0.0, 0.0, -0.5)), 2, 0.0, lambda x: x >= 0.04),
+        (lambda t: ((-0.75 + 1.5 * t, 0.4, 0.1), (1.5, 0.0, 0.0)), 0, 0.9, lambda x: x <= 0.75),
+    ):
         h = Harness(_core(start=stream(0.0)[0]))
         for _ in range(1200):
             p, v = stream(h.k * DT)
@@ -575,7 +629,7 @@ def test_landing_on_the_table_is_smooth_and_never_below_it():
 
 
 def test_a_hand_starting_outside_the_workspace_comes_in():
-    h = Harness(_core(start=(0.0, 0.4, 0.45)))   # above the box: e.g. the arm's home pose
+    h = Harness(_core(start=(0.0, 0.4, 0.45)))  # above the box: e.g. the arm's home pose
     for _ in range(1000):
         if h.k % 8 == 0:
             h.setpoint((0.1, 0.4, 0.1))
@@ -606,7 +660,7 @@ def _charge(theta: float, speed: float, pursuit: bool, seed: int, latency: float
     human = tuple(start[i] + 1.4 * u[i] for i in range(3))
     hv = tuple(-speed * x for x in u)
     history = [(0.0, human)]
-    deliveries = []   # (arrival, captured position)
+    deliveries = []  # (arrival, captured position)
     next_capture = 0.0
     reached, violations = False, []
     while h.now - T0 < t_end:
@@ -659,14 +713,16 @@ def test_far_human_causes_no_stop():
     for _ in range(3000):
         t = h.k * DT
         if h.k % 8 == 0:
-            h.setpoint((0.6 * math.sin(2.5 * t), 0.4 + 0.3 * math.sin(3.1 * t), 0.1),
-                       (1.5 * math.cos(2.5 * t), 0.93 * math.cos(3.1 * t), 0.0))
-            h.human((0.2 + rng.gauss(0, 0.002), 0.836 + 1.2 + rng.gauss(0, 0.002), 0.1))   # 1.2 m beyond side B
+            h.setpoint(
+                (0.6 * math.sin(2.5 * t), 0.4 + 0.3 * math.sin(3.1 * t), 0.1),
+                (1.5 * math.cos(2.5 * t), 0.93 * math.cos(3.1 * t), 0.0),
+            )
+            h.human((0.2 + rng.gauss(0, 0.002), 0.836 + 1.2 + rng.gauss(0, 0.002), 0.1))  # 1.2 m beyond side B
         h.step()
     c = h.core.counters
     hold = int(SSM.resume_hold_s / DT)
-    assert all(cmd.mode is Mode.PROTECTIVE_STOP for cmd in h.commands[:hold - 1]), "start-up hold"
-    assert all(cmd.mode is Mode.TRACKING and cmd.v_scale == 1.0 and not cmd.held for cmd in h.commands[hold + 8:])
+    assert all(cmd.mode is Mode.PROTECTIVE_STOP for cmd in h.commands[: hold - 1]), "start-up hold"
+    assert all(cmd.mode is Mode.TRACKING and cmd.v_scale == 1.0 and not cmd.held for cmd in h.commands[hold + 8 :])
     assert c["protective_stops"] == 0 and c["watchdog_stops"] == 0
     assert max(_speed(cmd.v) for cmd in h.commands) > 1.0
     assert h.core.stats["min_separation_m"] > 1.0
@@ -676,6 +732,7 @@ def test_stale_human_slows_the_hand_then_stops_it():
     """Samples stop at 1.2 s (the human may now be anywhere within 2 m/s of where it was):
     the monitor's assumed-speed path cuts v_scale where fresh samples of the same still
     human allow full speed, and once the sample is too old the hand stops."""
+
     def run(stale: bool):
         h = Harness(_core(CFG, start=(-0.6, 0.2, 0.1)))
         last_sample = None
@@ -700,7 +757,10 @@ def test_stale_human_slows_the_hand_then_stops_it():
     scales = [stale[k][1].v_scale for k in window]
     assert min(scales) < 0.5 and sum(scales) / len(scales) < 0.8
     assert any(stale[k][1].mode is Mode.SLOWED and stale[k][1].v_scale > 0.0 for k in window), "stale should slow first"
-    peak = lambda run, ks: max(_speed(run[k][1].v) for k in ks)
+
+    def peak(run, ks):
+        return max(_speed(run[k][1].v) for k in ks)
+
     assert peak(stale, window[100:]) < 0.8 * peak(fresh, window[100:])
     assert all(stale[k][1].mode is Mode.PROTECTIVE_STOP for k in gone)
     assert _speed(stale[-1][1].v) < 1e-12
@@ -752,7 +812,7 @@ def test_required_human_never_seen_means_no_motion():
         cmd = h.step()
         assert cmd.mode is Mode.PROTECTIVE_STOP and cmd.held and cmd.p == (0.0, 0.4, 0.1)
         assert cmd.separation_m == math.inf and cmd.s_p_m == math.inf
-    assert h.core.counters["protective_stops"] == 0   # the start-up hold is not an event
+    assert h.core.counters["protective_stops"] == 0  # the start-up hold is not an event
 
 
 def test_held_while_slowed_means_lagging_the_setpoint():
@@ -763,7 +823,7 @@ def test_held_while_slowed_means_lagging_the_setpoint():
         t = h.k * DT
         if h.k % 8 == 0:
             h.setpoint((min(-0.6 + 1.0 * max(t - 0.6, 0.0), 0.6), 0.3, 0.1), (1.0 if 0.6 < t < 1.8 else 0.0, 0, 0))
-            h.human((0.0, 0.3 + CZ + 0.2, 0.1))   # S_p grows with C + Z_d + Z_r: keep the geometry
+            h.human((0.0, 0.3 + CZ + 0.2, 0.1))  # S_p grows with C + Z_d + Z_r: keep the geometry
         cmd = h.step()
         if cmd.mode is Mode.SLOWED:
             slowed.append((cmd, _dist(cmd.p, h.core.setpoint)))
@@ -785,13 +845,13 @@ def test_reset_reseats_the_hand_and_accepts_the_new_sides_stream():
         h.step()
     with pytest.raises(ValueError, match="p must be"):
         h.core.reset((0.0, math.nan, 0.0))
-    assert h.core.setpoint == (-0.5, 0.2, 0.05)          # a refused reset changes nothing
+    assert h.core.setpoint == (-0.5, 0.2, 0.05)  # a refused reset changes nothing
     h.core.reset((0.5, 0.8, 0.0))
     assert h.core.setpoint is None and h.core.last_command.p == (0.5, 0.8, 0.0)
     cmd = h.core.step(h.now)
     assert cmd.mode is Mode.WATCHDOG_STOP and cmd.p == (0.5, 0.8, 0.0)
     h.k += 1
-    h.checker = StreamChecker(cmd)                       # a new arm pose: a new stream
+    h.checker = StreamChecker(cmd)  # a new arm pose: a new stream
     for i in range(600):
         if i % 8 == 0:
             assert h.setpoint((0.4, 0.7, 0.05))
@@ -814,7 +874,7 @@ def test_step_never_raises_and_brakes_on_a_broken_clock(now):
             h.setpoint((0.6, 0.4, 0.1))
         h.step()
     assert _speed(h.commands[-1].v) > 0.5
-    if now != 1e300:   # a finite time is a time; the rest is refused
+    if now != 1e300:  # a finite time is a time; the rest is refused
         assert not h.core.offer_setpoint(now, (0.6, 0.4, 0.1)) and not h.core.offer_human(now, (0.0, 0.0, 0.0))
     for _ in range(300):
         cmd = h.core.step(now)

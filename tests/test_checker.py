@@ -2,16 +2,18 @@
 
 import math
 
+import pytest
+
 from bridges.motion.checker import StreamChecker
 from bridges.motion.drivers.avatar import AvatarDriver
-import pytest
 
 DT = 0.001
 
 
 def _checker():
-    return StreamChecker(dt=DT, v_max=(2.0, 2.0, 1.0), a_max=(25.0, 25.0, 18.0), j_max=(600.0, 600.0, 400.0),
-                         min_separation=0.2)
+    return StreamChecker(
+        dt=DT, v_max=(2.0, 2.0, 1.0), a_max=(25.0, 25.0, 18.0), j_max=(600.0, 600.0, 400.0), min_separation=0.2
+    )
 
 
 def _smooth_stream(ck, n=500, v=1.0):
@@ -25,9 +27,14 @@ def test_a_stream_within_limits_has_no_violation():
     assert ck.limit_violations == 0 and ck.pairs == 499 and ck.worst["v"] == pytest.approx(0.5)
 
 
-@pytest.mark.parametrize("v, a, a_next", [((2.5, 0, 0), (0, 0, 0), (0, 0, 0)),   # too fast
-                                          ((0, 0, 0), (0, 30.0, 0), (0, 30.0, 0)),  # too hard
-                                          ((0, 0, 0), (0, 0, 0), (0, 0, 1.0))])  # jerk 1000 > 400 in z
+@pytest.mark.parametrize(
+    "v, a, a_next",
+    [
+        ((2.5, 0, 0), (0, 0, 0), (0, 0, 0)),  # too fast
+        ((0, 0, 0), (0, 30.0, 0), (0, 30.0, 0)),  # too hard
+        ((0, 0, 0), (0, 0, 0), (0, 0, 1.0)),
+    ],
+)  # jerk 1000 > 400 in z
 def test_each_limit_is_caught(v, a, a_next):
     ck = _checker()
     ck.command(0, (0, 0, 0), v, a)

@@ -23,18 +23,32 @@ class _Box:
         check_params(self)
 
 
-@pytest.mark.parametrize("section, cls, field, value, reason", [
-    ("limits", MotionLimits, "max_velocity", [2.0, -1.0, 1.0], "max_velocity[y]: must be > 0, got -1.0"),
-    ("limits", MotionLimits, "brake_jerk", [600.0, 100.0, 400.0],
-     "brake_jerk[y]: must be >= max_jerk[y] = 300.0, got 100.0"),
-    ("separation", SeparationConfig, "intrusion_distance_m", -0.1, "intrusion_distance_m: must be >= 0, got -0.1"),
-    ("separation", SeparationConfig, "assumed_human_speed_mps", 1.0, "assumed_human_speed_mps: must be >= 1.6"),
-    ("separation", SeparationConfig, "stale_after_s", 0.6, "stale_after_s: must be <= max_tracker_age_s = 0.5"),
-    ("bridge", BridgeConfig, "rate_hz", 5.0, "rate_hz: must be >= 10, got 5.0"),
-    ("bridge", BridgeConfig, "workspace_min", [1.0, -0.1, 0.0], "workspace_min[x]: must be < workspace_max[x] = 0.9"),
-    ("bridge", BridgeConfig, "held_lag_m", True, "held_lag_m: expected a number"),
-    ("bridge", BridgeConfig, "require_human", 1, "require_human: expected true or false"),
-])
+@pytest.mark.parametrize(
+    "section, cls, field, value, reason",
+    [
+        ("limits", MotionLimits, "max_velocity", [2.0, -1.0, 1.0], "max_velocity[y]: must be > 0, got -1.0"),
+        (
+            "limits",
+            MotionLimits,
+            "brake_jerk",
+            [600.0, 100.0, 400.0],
+            "brake_jerk[y]: must be >= max_jerk[y] = 300.0, got 100.0",
+        ),
+        ("separation", SeparationConfig, "intrusion_distance_m", -0.1, "intrusion_distance_m: must be >= 0, got -0.1"),
+        ("separation", SeparationConfig, "assumed_human_speed_mps", 1.0, "assumed_human_speed_mps: must be >= 1.6"),
+        ("separation", SeparationConfig, "stale_after_s", 0.6, "stale_after_s: must be <= max_tracker_age_s = 0.5"),
+        ("bridge", BridgeConfig, "rate_hz", 5.0, "rate_hz: must be >= 10, got 5.0"),
+        (
+            "bridge",
+            BridgeConfig,
+            "workspace_min",
+            [1.0, -0.1, 0.0],
+            "workspace_min[x]: must be < workspace_max[x] = 0.9",
+        ),
+        ("bridge", BridgeConfig, "held_lag_m", True, "held_lag_m: expected a number"),
+        ("bridge", BridgeConfig, "require_human", 1, "require_human: expected true or false"),
+    ],
+)
 def test_code_and_file_refuse_with_the_same_reason(tmp_path, section, cls, field, value, reason):
     with pytest.raises(ConfigError) as in_code:
         cls(**{field: tuple(value) if isinstance(value, list) else value})
@@ -51,7 +65,7 @@ def test_code_and_file_refuse_with_the_same_reason(tmp_path, section, cls, field
 
 def test_a_cross_field_rule_sees_the_values_from_the_file_and_the_defaults(tmp_path):
     f = tmp_path / "m.toml"
-    f.write_text("[separation]\nmax_tracker_age_s = 0.05\n")   # below the default stale_after_s
+    f.write_text("[separation]\nmax_tracker_age_s = 0.05\n")  # below the default stale_after_s
     with pytest.raises(ConfigError, match=r"separation\.stale_after_s: must be <= max_tracker_age_s = 0\.05"):
         load_toml(MotionConfig, f)
     f.write_text("[separation]\nmax_tracker_age_s = 0.05\nstale_after_s = 0.04\n")
@@ -59,15 +73,17 @@ def test_a_cross_field_rule_sees_the_values_from_the_file_and_the_defaults(tmp_p
 
 
 def test_the_check_vocabulary():
-    b = _Box(lo=[0, 0.5], n=9)   # normalised: floats in a tuple
+    b = _Box(lo=[0, 0.5], n=9)  # normalised: floats in a tuple
     assert b.lo == (0.0, 0.5) and isinstance(b.lo[0], float)
-    for kw, reason in [({"lo": (0.0, 2.0)}, "_Box.lo[y]: must be < hi[y] = 1.0, got 2.0"),
-                       ({"dt": 0.0}, "_Box.dt: must be within (0, 0.02], got 0.0"),
-                       ({"dt": 0.03}, "_Box.dt: must be within (0, 0.02], got 0.03"),
-                       ({"dt": math.nan}, "_Box.dt: must be finite"),
-                       ({"n": 10}, "_Box.n: must be < 10, got 10"),
-                       ({"n": 0}, "_Box.n: must be >= 1, got 0"),
-                       ({"n": 1.5}, "_Box.n: expected an integer")]:
+    for kw, reason in [
+        ({"lo": (0.0, 2.0)}, "_Box.lo[y]: must be < hi[y] = 1.0, got 2.0"),
+        ({"dt": 0.0}, "_Box.dt: must be within (0, 0.02], got 0.0"),
+        ({"dt": 0.03}, "_Box.dt: must be within (0, 0.02], got 0.03"),
+        ({"dt": math.nan}, "_Box.dt: must be finite"),
+        ({"n": 10}, "_Box.n: must be < 10, got 10"),
+        ({"n": 0}, "_Box.n: must be >= 1, got 0"),
+        ({"n": 1.5}, "_Box.n: expected an integer"),
+    ]:
         with pytest.raises(ConfigError) as exc:
             _Box(**kw)
         assert reason in str(exc.value), str(exc.value)

@@ -8,5 +8,6 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
 def test_parameters_md_is_generated_from_the_code():
-    assert (DOCS / "parameters.md").read_text() == parameters_markdown() + "\n", \
+    assert (DOCS / "parameters.md").read_text() == parameters_markdown() + "\n", (
         "docs/parameters.md is stale: run `papac params > docs/parameters.md`"
+    )

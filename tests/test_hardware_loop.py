@@ -29,9 +29,28 @@ def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch
     # task's 20 s (docs/fidelity.md, bridge section) is recorded, not hidden; the safety
     # figures below must hold for every one of them.
     watch.add_dir(tmp_path / "run")  # the nodes' logs: a traceback in any fails the test
-    out = subprocess.run([sys.executable, "-m", "papac_net.cli", "demo", "--driver", "sim-arm", "--trials", "32",
-                          "--seed", "2", "--json", "--out", str(tmp_path / "run"), "--timeout", "900"],
-                         capture_output=True, text=True, timeout=960)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "papac_net.cli",
+            "demo",
+            "--driver",
+            "sim-arm",
+            "--trials",
+            "32",
+            "--seed",
+            "2",
+            "--json",
+            "--out",
+            str(tmp_path / "run"),
+            "--timeout",
+            "900",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=960,
+    )
     watch.add_text("demo", out.stdout + out.stderr)
     assert out.returncode in (0, 1) and "died" not in out.stderr, out.stderr[-3000:] + out.stdout[-2000:]
     s = json.loads(out.stdout.strip().splitlines()[-1])

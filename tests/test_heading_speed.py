@@ -96,8 +96,17 @@ def test_the_agents_inlined_step_matches_the_reference_equations():
     a = HandAgent(prm, dt=0.001)
     a.seat(Seat("A", (0.3, 0.15), (0.0, 0.0)), place_at_rest=True)
     a.phi, a.phi_dot, a.v, a.v_dot, a.x_s = 2.5, 0.7, 0.8, -1.5, -1.0  # mid-movement, picking
-    per = Perception(disc=Disc.FREE, disc_x=-0.6, disc_y=0.42, coactor_present=True, coactor_known=True,
-                     co_x=0.1, co_y=0.3, co_vx=0.5, co_vy=-0.6)
+    per = Perception(
+        disc=Disc.FREE,
+        disc_x=-0.6,
+        disc_y=0.42,
+        coactor_present=True,
+        coactor_known=True,
+        co_x=0.1,
+        co_y=0.3,
+        co_vx=0.5,
+        co_vy=-0.6,
+    )
     x, y, phi, phi_dot, v, v_dot = a.x, a.y, a.phi, a.phi_dot, a.v, a.v_dot
     d_g = math.hypot(per.disc_x - x, per.disc_y - y)
     theta_g = math.atan2(per.disc_y - y, per.disc_x - x)

@@ -2,8 +2,8 @@
 
 import msgpack
 import pytest
-
 from netutil import GOOD, absurd, malformed
+
 from papac_net.wire.codec import WireError, decode
 
 

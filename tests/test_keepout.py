@@ -88,24 +88,45 @@ def test_a_hand_inside_the_disc_gets_out_on_the_way_round():
         assert all(math.hypot(x - KO.cx, y - KO.cy) > KO.radius - 0.01 for x, y in path[out:])
 
 
-@pytest.mark.parametrize("bad", [dict(radius=0.0), dict(radius=-1.0), dict(ux=0.0, uy=0.0), dict(ux=0.5, uy=0.5),
-                                 dict(cx=math.nan), dict(uy=math.inf)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(radius=0.0),
+        dict(radius=-1.0),
+        dict(ux=0.0, uy=0.0),
+        dict(ux=0.5, uy=0.5),
+        dict(cx=math.nan),
+        dict(uy=math.inf),
+    ],
+)
 def test_an_impossible_zone_is_refused(bad):
     args = dict(cx=-0.14, cy=0.26, radius=0.25, ux=0.0, uy=-1.0) | bad
     with pytest.raises(ValueError, match="keep_out"):
         KeepOut(**args)
 
 
-def run_to_disc(keep_out: KeepOut | None, rest: tuple[float, float], disc: tuple[float, float], seed: int,
-                heading: float = math.pi / 2):
+def run_to_disc(
+    keep_out: KeepOut | None,
+    rest: tuple[float, float],
+    disc: tuple[float, float],
+    seed: int,
+    heading: float = math.pi / 2,
+):
     """PAPAc's hand alone at the table (eq 6-10, its own parameters), from rest until it
     reaches the disc; ``heading`` (rad) at the start, as the last movement left it."""
     agent = HandAgent(ModelParams().agent, dt=0.001, seed=seed)
     agent.seat(Seat("A", rest, (0.0, 0.0)), place_at_rest=True)
     agent.new_trial()
     agent.phi = heading
-    per = Perception(disc=Disc.FREE, disc_x=disc[0], disc_y=disc[1], target_x=0.6, target_y=0.418,
-                     coactor_present=False, keep_out=keep_out)
+    per = Perception(
+        disc=Disc.FREE,
+        disc_x=disc[0],
+        disc_y=disc[1],
+        target_x=0.6,
+        target_y=0.418,
+        coactor_present=False,
+        keep_out=keep_out,
+    )
     path = [(agent.x, agent.y)]
     for _ in range(5000):
         agent.step(per)
@@ -148,8 +169,14 @@ def test_the_agent_node_reads_the_zone_from_the_bridge_state_and_refuses_a_bad_o
     from papac_net.nodes.agent_node import keep_out_from_wire
     from papac_net.wire.codec import decode, encode
 
-    sent = {"mode": "tracking", "separation_m": 1.0, "s_p_m": 0.2, "v_scale": 1.0, "counters": {},
-            "keep_out": {"centre": [-0.14, 0.26], "radius": 0.17, "tail": [0.0, -1.0]}}
+    sent = {
+        "mode": "tracking",
+        "separation_m": 1.0,
+        "s_p_m": 0.2,
+        "v_scale": 1.0,
+        "counters": {},
+        "keep_out": {"centre": [-0.14, 0.26], "radius": 0.17, "tail": [0.0, -1.0]},
+    }
     msg = decode("bridge_state", encode("bridge_state", seq=0, **sent))
     assert keep_out_from_wire(msg.keep_out) == KeepOut(-0.14, 0.26, 0.17, 0.0, -1.0)
     del sent["keep_out"]

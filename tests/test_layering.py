@@ -23,8 +23,10 @@ def _imports(path: Path) -> set[str]:
 
 
 def test_papac_net_never_imports_bridges():
-    offenders = {str(p.relative_to(ROOT)): sorted(m for m in _imports(p) if m.split(".")[0] == "bridges")
-                 for p in (ROOT / "papac_net").rglob("*.py")}
+    offenders = {
+        str(p.relative_to(ROOT)): sorted(m for m in _imports(p) if m.split(".")[0] == "bridges")
+        for p in (ROOT / "papac_net").rglob("*.py")
+    }
     assert {k: v for k, v in offenders.items() if v} == {}
 
 

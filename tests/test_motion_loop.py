@@ -63,8 +63,9 @@ def _loop(cfg: BridgeConfig | None = None) -> tuple[MotionLoop, list[FakeDriver]
     first = new_driver("A")
     first.start()
     view = SimpleNamespace(sides={})
-    loop = MotionLoop("papac", core, first, "A", new_driver, view, (Outbox(), Outbox(), Outbox()),
-                      lambda now: None, 4, Log())
+    loop = MotionLoop(
+        "papac", core, first, "A", new_driver, view, (Outbox(), Outbox(), Outbox()), lambda now: None, 4, Log()
+    )
     return loop, made
 
 
@@ -79,9 +80,12 @@ def test_relocation_waits_for_a_pending_side_change_and_for_rest():
     assert not loop.begin_side_change(None) and not loop.begin_side_change("A"), "no change: same side"
     assert loop.begin_side_change("B") and loop.relocating
     assert not loop.begin_side_change("B"), "a pending change is not started twice"
-    for cmd in (_cmd(Mode.WATCHDOG_STOP, v=(0.0, 1e-6, 0.0)),       # still moving
-                _cmd(Mode.WATCHDOG_STOP, a=(0.0, 0.0, -1e-6)),      # still decelerating
-                _cmd(Mode.PROTECTIVE_STOP), _cmd(Mode.TRACKING)):   # not the watchdog's rest
+    for cmd in (
+        _cmd(Mode.WATCHDOG_STOP, v=(0.0, 1e-6, 0.0)),  # still moving
+        _cmd(Mode.WATCHDOG_STOP, a=(0.0, 0.0, -1e-6)),  # still decelerating
+        _cmd(Mode.PROTECTIVE_STOP),
+        _cmd(Mode.TRACKING),
+    ):  # not the watchdog's rest
         assert not loop.relocate_if_at_rest(cmd), cmd
     assert loop.driver is made[0] and loop.side == "A" and loop.relocations == 0
     assert loop.relocate_if_at_rest(at_rest)
@@ -130,7 +134,7 @@ def test_tick_publishes_command_actual_and_state():
     for _ in range(8):
         loop.tick(now)
         now += loop.core.dt
-    assert len(cmd_out.sent) == 8 and len(act_out.sent) == 2      # actual every 4th period
-    assert len(state_out.sent) == 1                                 # 50 Hz: once in 8 ms
+    assert len(cmd_out.sent) == 8 and len(act_out.sent) == 2  # actual every 4th period
+    assert len(state_out.sent) == 1  # 50 Hz: once in 8 ms
     assert state_out.sent[0]["counters"]["relocations"] == 0
     assert len(loop.tracking) == len(loop.step_cost) == 8

@@ -13,9 +13,9 @@ import time
 
 import msgpack
 import zenoh
+from netutil import absurd, free_udp_port, malformed, records, wait_for
 from pythonosc.udp_client import SimpleUDPClient
 
-from netutil import absurd, free_udp_port, malformed, records, wait_for
 from papac_net.wire import contract as c
 from papac_net.wire.codec import decode, encode
 from papac_net.wire.session import open_session
@@ -31,9 +31,26 @@ def _loop(procs, tmp_path, trials, seed=0):
 
 def test_demo_30_trials_in_the_bands(tmp_path, watch):
     watch.add_dir(tmp_path / "run")
-    out = subprocess.run([sys.executable, "-m", "papac_net.cli", "demo", "--trials", "30", "--seed", "3",
-                          "--json", "--out", str(tmp_path / "run"), "--timeout", "400"],
-                         capture_output=True, text=True, timeout=450)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "papac_net.cli",
+            "demo",
+            "--trials",
+            "30",
+            "--seed",
+            "3",
+            "--json",
+            "--out",
+            str(tmp_path / "run"),
+            "--timeout",
+            "400",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=450,
+    )
     watch.add_text("demo", out.stdout + out.stderr)
     assert out.returncode == 0, out.stderr[-3000:] + out.stdout[-2000:]
     s = json.loads(out.stdout.strip().splitlines()[-1])
@@ -70,8 +87,10 @@ def test_malformed_payloads_on_every_subscribed_key_are_rejected_counted_and_sur
     status: dict[str, dict] = {}
     s = open_session(connect=[procs.endpoint])
     try:
+
         def on_status(sample):
             status[str(sample.key_expr)] = decode("node_status", bytes(sample.payload.to_bytes()))
+
         sub = s.declare_subscriber(f"papac/{table}/status/**", on_status)
         assert wait_for(lambda: len(records(rec)) >= 1, 60), procs.log("task")
         # Peers do not forward for each other: garbage reaches a node only over a direct
@@ -125,19 +144,23 @@ def test_hostile_flood_on_every_subscribed_key_is_survived_counted_and_traceback
         c.bridge_state_key(table, "papac"): ("bridge_state", ("agent",)),
         c.agent_setpoint_key(table, "papac"): ("agent_setpoint", ("bridge",)),
     }
-    status_keys = {"task": c.node_status_key(table, "task", "table"),
-                   "agent": c.node_status_key(table, "agent", "papac"),
-                   "tracker": c.node_status_key(table, "tracker", "human"),
-                   "bridge": c.node_status_key(table, "bridge", "papac")}
+    status_keys = {
+        "task": c.node_status_key(table, "task", "table"),
+        "agent": c.node_status_key(table, "agent", "papac"),
+        "tracker": c.node_status_key(table, "tracker", "human"),
+        "bridge": c.node_status_key(table, "bridge", "papac"),
+    }
     bad = {key: malformed(kind) for key, (kind, _) in targets.items()}
     odd = {key: absurd(kind) for key, (kind, _) in targets.items()}
     status: dict[str, dict] = {}
     s = open_session(connect=[procs.endpoint])
     try:
+
         def on_status(sample):
             raw = bytes(sample.payload.to_bytes())
             decode("node_status", raw)  # a node's status honours the contract
             status[str(sample.key_expr)] = msgpack.unpackb(raw)  # read as a map: fields beyond the codec's too
+
         s.declare_subscriber(f"papac/{table}/status/**", on_status)
         assert wait_for(lambda: len(records(rec)) >= 1, 60), procs.log("task")[-2000:]
         # Garbage reaches a node only over a direct link (peers do not forward): wait for
@@ -157,12 +180,18 @@ def test_hostile_flood_on_every_subscribed_key_is_survived_counted_and_traceback
 
         def counted(node: str) -> dict[str, int]:
             return (status.get(status_keys[node]) or {}).get("rejected", {})
+
         # Every node counts every malformed payload on each key it subscribes (a node may
         # also reject some of the absurd ones; never more).
-        for key, (kind, nodes) in targets.items():
+        for key, (_kind, nodes) in targets.items():
             lo, hi = rounds * len(bad[key]), rounds * (len(bad[key]) + len(odd[key]))
             for node in nodes:
-                assert wait_for(lambda: counted(node).get(key, 0) >= lo, 5), (node, key, counted(node).get(key), lo)
+                assert wait_for(lambda n=node, k=key, lo=lo: counted(n).get(k, 0) >= lo, 5), (
+                    node,
+                    key,
+                    counted(node).get(key),
+                    lo,
+                )
                 assert counted(node)[key] <= hi, (node, key, counted(node)[key], hi)
         # And each says how many of its callbacks raised on input that passed decoding.
         for node, key in status_keys.items():
@@ -184,10 +213,12 @@ def test_osc_source_driven_by_python_osc_moves_the_coactors_hand_in_the_task(pro
     state: dict = {}  # "msg": the latest task state
     stop = threading.Event()
     try:
-        s.declare_subscriber(c.task_events_key(table),
-                             lambda smp: events.append(decode("task_events", bytes(smp.payload.to_bytes()))))
-        s.declare_subscriber(c.task_state_key(table),
-                             lambda smp: state.update(msg=decode("task_state", bytes(smp.payload.to_bytes()))))
+        s.declare_subscriber(
+            c.task_events_key(table), lambda smp: events.append(decode("task_events", bytes(smp.payload.to_bytes())))
+        )
+        s.declare_subscriber(
+            c.task_state_key(table), lambda smp: state.update(msg=decode("task_state", bytes(smp.payload.to_bytes())))
+        )
         agent_pub = s.declare_publisher(c.hand_actual_key(table, "papac"))
 
         def agent_hand():  # a still agent hand at its rest, so the session can start
@@ -196,16 +227,24 @@ def test_osc_source_driven_by_python_osc_moves_the_coactors_hand_in_the_task(pro
                 agent_pub.put(encode("hand_actual", seq=seq, p=[0.3, 0.15, 0.0]))
                 seq += 1
                 time.sleep(0.01)
+
         threading.Thread(target=agent_hand, daemon=True).start()
         osc = SimpleUDPClient("127.0.0.1", port)
         start = (0.3, 0.686)
-        assert wait_for(lambda: (osc.send_message("/papac/human/hand", [*start, 0.0]) or True)
-                        and "msg" in state and state["msg"].phase == "free", 20), procs.log("task") + procs.log("tracker")
+        assert wait_for(
+            lambda: (
+                (osc.send_message("/papac/human/hand", [*start, 0.0]) or True)
+                and "msg" in state
+                and state["msg"].phase == "free"
+            ),
+            20,
+        ), procs.log("task") + procs.log("tracker")
         disc = state["msg"].disc.p
         for i in range(1, 101):  # 1 s straight to the disc
             f = i / 100
-            osc.send_message("/papac/human/hand", [start[0] + f * (disc[0] - start[0]),
-                                                   start[1] + f * (disc[1] - start[1]), 0.0])
+            osc.send_message(
+                "/papac/human/hand", [start[0] + f * (disc[0] - start[0]), start[1] + f * (disc[1] - start[1]), 0.0]
+            )
             time.sleep(0.01)
         assert wait_for(lambda: any(e.kind == "pick" for e in events), 5), events
         pick = next(e for e in events if e.kind == "pick")
@@ -221,8 +260,12 @@ def test_osc_source_driven_by_python_osc_moves_the_coactors_hand_in_the_task(pro
 def _demo(tmp_path, watch, *extra):
     """``papac demo`` with its run folder under tmp_path (never a /tmp/papac-demo-* of its own)."""
     run = tmp_path / "run"
-    p = subprocess.Popen([sys.executable, "-m", "papac_net.cli", "demo", "--out", str(run), "--json", *extra],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "papac_net.cli", "demo", "--out", str(run), "--json", *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     outputs: list[str] = []
 
     def finish(timeout: float) -> tuple[str, str]:
@@ -239,6 +282,7 @@ def _demo(tmp_path, watch, *extra):
             except subprocess.TimeoutExpired:
                 p.kill()
                 finish(10)
+
     watch.add(lambda: [("demo", "".join(outputs))], stop=stop)
     watch.add_dir(run)
     assert wait_for(lambda: (run / "pids.json").exists() and len(records(run / "trials.jsonl")) >= 1, 60)

@@ -13,22 +13,25 @@ def _load(tmp_path, text, cls=ModelParams):
     return load_toml(cls, f)
 
 
-@pytest.mark.parametrize("text, key, reason", [
-    ("[agent.heading]\nbogus = 1.0\n", "agent.heading.bogus", "unknown key"),
-    ("[agent.speed]\nC_v = 'fast'\n", "agent.speed.C_v", "expected a number"),
-    ("[agent.speed]\nC_v = true\n", "agent.speed.C_v", "expected a number"),
-    ("[agent.speed]\nC_v = nan\n", "agent.speed.C_v", "must be finite"),
-    ("[agent.speed]\nC_v = inf\n", "agent.speed.C_v", "must be finite"),
-    ("[agent.heading]\nb_g = -3.0\n", "agent.heading.b_g", "must be > 0"),
-    ("[human.speed]\nb_v = -1\n", "human.speed.b_v", "must be > 0"),
-    ("[agent.decision]\nR_s = 0.0\n", "agent.decision.R_s", "must be > 0"),
-    ("[agent.decision]\nR_p = 0\n", "agent.decision.R_p", "must be > 0"),
-    ("[agent.passing]\ncentre_A = [0.3]\n", "agent.passing.centre_A", "expected 2 values"),
-    ("[agent.heading]\nreset_on_subgoal = 1\n", "agent.heading.reset_on_subgoal", "expected true or false"),
-    ("agent = 3\n", "agent", "expected a table"),
-    ("dt = 0.5\n", "dt", "<= 0.02"),
-    ("[agent.noise]\ngain_jitter = 2.0\n", "agent.noise.gain_jitter", "within [0, 1]"),
-])
+@pytest.mark.parametrize(
+    "text, key, reason",
+    [
+        ("[agent.heading]\nbogus = 1.0\n", "agent.heading.bogus", "unknown key"),
+        ("[agent.speed]\nC_v = 'fast'\n", "agent.speed.C_v", "expected a number"),
+        ("[agent.speed]\nC_v = true\n", "agent.speed.C_v", "expected a number"),
+        ("[agent.speed]\nC_v = nan\n", "agent.speed.C_v", "must be finite"),
+        ("[agent.speed]\nC_v = inf\n", "agent.speed.C_v", "must be finite"),
+        ("[agent.heading]\nb_g = -3.0\n", "agent.heading.b_g", "must be > 0"),
+        ("[human.speed]\nb_v = -1\n", "human.speed.b_v", "must be > 0"),
+        ("[agent.decision]\nR_s = 0.0\n", "agent.decision.R_s", "must be > 0"),
+        ("[agent.decision]\nR_p = 0\n", "agent.decision.R_p", "must be > 0"),
+        ("[agent.passing]\ncentre_A = [0.3]\n", "agent.passing.centre_A", "expected 2 values"),
+        ("[agent.heading]\nreset_on_subgoal = 1\n", "agent.heading.reset_on_subgoal", "expected true or false"),
+        ("agent = 3\n", "agent", "expected a table"),
+        ("dt = 0.5\n", "dt", "<= 0.02"),
+        ("[agent.noise]\ngain_jitter = 2.0\n", "agent.noise.gain_jitter", "within [0, 1]"),
+    ],
+)
 def test_refused_with_key_and_reason(tmp_path, text, key, reason):
     with pytest.raises(ConfigError) as exc:
         _load(tmp_path, text)

@@ -43,16 +43,19 @@ def _monitor(cfg: SeparationConfig = CFG, stopped: bool = False) -> SeparationMo
 # --------------------------------------------------------------------- config
 
 
-@pytest.mark.parametrize("field, value, needle", [
-    ("loop_period_s", 0.0, "loop_period_s: must be > 0"),
-    ("system_reaction_time_s", -0.01, "system_reaction_time_s: must be >= 0"),
-    ("intrusion_distance_m", math.nan, "intrusion_distance_m"),
-    ("human_uncertainty_m", math.inf, "human_uncertainty_m"),
-    ("slow_band_m", 0.0, "slow_band_m"),
-    ("assumed_human_speed_mps", 1.0, "assumed_human_speed_mps: must be >= 1.6"),
-    ("stale_after_s", 1.0, "stale_after_s: must be <= max_tracker_age_s"),
-    ("resume_hold_s", "0.5", "resume_hold_s: expected a number"),
-])
+@pytest.mark.parametrize(
+    "field, value, needle",
+    [
+        ("loop_period_s", 0.0, "loop_period_s: must be > 0"),
+        ("system_reaction_time_s", -0.01, "system_reaction_time_s: must be >= 0"),
+        ("intrusion_distance_m", math.nan, "intrusion_distance_m"),
+        ("human_uncertainty_m", math.inf, "human_uncertainty_m"),
+        ("slow_band_m", 0.0, "slow_band_m"),
+        ("assumed_human_speed_mps", 1.0, "assumed_human_speed_mps: must be >= 1.6"),
+        ("stale_after_s", 1.0, "stale_after_s: must be <= max_tracker_age_s"),
+        ("resume_hold_s", "0.5", "resume_hold_s: expected a number"),
+    ],
+)
 def test_config_refuses_bad_values_naming_the_field(field, value, needle):
     with pytest.raises(ValueError, match=needle):
         SeparationConfig(**{field: value})
@@ -67,8 +70,16 @@ def test_protective_separation_formula_term_by_term():
     assert s == pytest.approx(1.5 * (0.1 + 0.12) + 0.8 * 0.1 + 0.09 + 0.1 + 0.05 + 0.04)
     # Each partial derivative is what the formula says.
     d = 1e-3
-    partials = {"v_h": 0.1 + 0.12, "v_r": 0.1, "t_r": 1.5 + 0.8, "t_s": 1.5,
-                "b_s": 1.0, "c": 1.0, "z_d": 1.0, "z_r": 1.0}
+    partials = {
+        "v_h": 0.1 + 0.12,
+        "v_r": 0.1,
+        "t_r": 1.5 + 0.8,
+        "t_s": 1.5,
+        "b_s": 1.0,
+        "c": 1.0,
+        "z_d": 1.0,
+        "z_r": 1.0,
+    }
     for name, slope in partials.items():
         bumped = dict(base, **{name: base[name] + d})
         assert (protective_separation(**bumped) - s) / d == pytest.approx(slope, rel=1e-9), name
@@ -87,12 +98,11 @@ def test_monitor_assembles_the_terms_from_its_inputs():
     d = m.step(r_p, r_v, h_p, h_v, age, t_s, b_s)
     t_r = cfg.system_reaction_time_s + age + cfg.loop_period_s
     assert d.reaction_time_s == pytest.approx(t_r)
-    assert d.human_speed_mps == pytest.approx(1.2)           # lateral part ignored
+    assert d.human_speed_mps == pytest.approx(1.2)  # lateral part ignored
     assert d.robot_speed_mps == pytest.approx(math.sqrt(0.5))  # component towards the human
     assert not d.human_speed_assumed
     assert d.separation_m == pytest.approx(1.5)
-    assert d.protective_distance_m == pytest.approx(
-        1.2 * (t_r + t_s) + math.sqrt(0.5) * t_r + b_s + CZ)
+    assert d.protective_distance_m == pytest.approx(1.2 * (t_r + t_s) + math.sqrt(0.5) * t_r + b_s + CZ)
 
 
 def test_receding_parties_count_zero_speed():
@@ -104,7 +114,7 @@ def test_receding_parties_count_zero_speed():
 
 def test_stale_or_unknown_velocity_uses_the_conservative_speed():
     m = _monitor()
-    slow = (-0.2, 0.0, 0.0)    # approaching at only 0.2 m/s, per the (stale) tracker
+    slow = (-0.2, 0.0, 0.0)  # approaching at only 0.2 m/s, per the (stale) tracker
     fresh = m.step((0, 0, 0), (0, 0, 0), (1.0, 0, 0), slow, CFG.stale_after_s, 0.0, 0.0)
     assert fresh.human_speed_mps == pytest.approx(0.2) and not fresh.human_speed_assumed
     stale = m.step((0, 0, 0), (0, 0, 0), (1.0, 0, 0), slow, CFG.stale_after_s + 0.001, 0.0, 0.0)
@@ -117,13 +127,16 @@ def test_stale_or_unknown_velocity_uses_the_conservative_speed():
     assert SeparationConfig(assumed_human_speed_mps=1.6).assumed_human_speed_mps == 1.6
 
 
-@pytest.mark.parametrize("human_p, age, robot_p, reason", [
-    (None, 0.01, (0, 0, 0), "no human"),
-    ((1.0, 0, 0), CFG.max_tracker_age_s + 0.01, (0, 0, 0), "tracker age"),
-    ((1.0, 0, 0), math.nan, (0, 0, 0), "tracker age"),
-    ((math.nan, 0, 0), 0.01, (0, 0, 0), "no human"),
-    ((1.0, 0, 0), 0.01, (0, math.inf, 0), "invalid robot"),
-])
+@pytest.mark.parametrize(
+    "human_p, age, robot_p, reason",
+    [
+        (None, 0.01, (0, 0, 0), "no human"),
+        ((1.0, 0, 0), CFG.max_tracker_age_s + 0.01, (0, 0, 0), "tracker age"),
+        ((1.0, 0, 0), math.nan, (0, 0, 0), "tracker age"),
+        ((math.nan, 0, 0), 0.01, (0, 0, 0), "no human"),
+        ((1.0, 0, 0), 0.01, (0, math.inf, 0), "invalid robot"),
+    ],
+)
 def test_missing_or_invalid_input_stops(human_p, age, robot_p, reason):
     m = _monitor()
     d = m.step(robot_p, (0, 0, 0), human_p, (0, 0, 0), age, 0.0, 0.0)
@@ -140,7 +153,7 @@ def _at(m: SeparationMonitor, sep: float, r_v=(0.0, 0.0, 0.0), h_v=(0.0, 0.0, 0.
 
 def test_states_follow_the_separation():
     m = _monitor()
-    sp = _at(m, 5.0).protective_distance_m    # a static scene: S_p does not depend on sep
+    sp = _at(m, 5.0).protective_distance_m  # a static scene: S_p does not depend on sep
     assert _at(m, sp + CFG.slow_band_m + 0.01).state is SsmState.TRACKING
     d = _at(m, sp + 0.5 * CFG.slow_band_m)
     assert d.state is SsmState.SLOWED and 0.0 < d.v_scale < 1.0
@@ -152,9 +165,9 @@ def test_slowed_is_left_only_beyond_the_band_plus_hysteresis():
     m = _monitor()
     sp = _at(m, 5.0).protective_distance_m
     band, hyst = CFG.slow_band_m, CFG.slow_hysteresis_m
-    assert _at(m, sp + band + 0.5 * hyst).state is SsmState.TRACKING    # entering: the band alone
+    assert _at(m, sp + band + 0.5 * hyst).state is SsmState.TRACKING  # entering: the band alone
     assert _at(m, sp + band - 0.01).state is SsmState.SLOWED
-    d = _at(m, sp + band + 0.5 * hyst)                                    # leaving: band + hysteresis
+    d = _at(m, sp + band + 0.5 * hyst)  # leaving: band + hysteresis
     assert d.state is SsmState.SLOWED and d.v_scale > 0.0
     assert _at(m, sp + band + hyst + 0.001).state is SsmState.TRACKING
 
@@ -208,9 +221,16 @@ def test_slowed_scale_decreases_with_closeness_and_keeps_the_condition():
         # The speed this scale allows in the worst direction, and ruckig's stop from it.
         u = d.v_scale * LIM.max_speed
         allowed = sm.stopping((0, 0, 0), (min(u, LIM.max_velocity[0]), 0, 0), (0, 0, 0))
-        sp_allowed = protective_separation(v_h, u, d.reaction_time_s, allowed.time_s, allowed.distance_m,
-                                           CFG.intrusion_distance_m, CFG.human_uncertainty_m,
-                                           CFG.robot_uncertainty_m)
+        sp_allowed = protective_separation(
+            v_h,
+            u,
+            d.reaction_time_s,
+            allowed.time_s,
+            allowed.distance_m,
+            CFG.intrusion_distance_m,
+            CFG.human_uncertainty_m,
+            CFG.robot_uncertainty_m,
+        )
         assert sp_allowed <= sep + 1e-9
     assert all(b <= a + 1e-12 for a, b in zip(scales, scales[1:]))
     assert scales[0] > 5 * scales[-1]
@@ -263,12 +283,12 @@ def test_filter_is_exact_for_constant_velocity_at_irregular_times_and_ignores_re
     rng = random.Random(3)
     t = 0.0
     assert f.update(t, (0, 0, 0)) is None
-    for i in range(50):
+    for _ in range(50):
         t += rng.uniform(0.004, 0.02)
         p = tuple(c * t for c in v)
         got = f.update(t, p)
         assert got == pytest.approx(v, abs=1e-9)
-        assert f.update(t, p) == pytest.approx(v, abs=1e-9)                 # repeated sample
+        assert f.update(t, p) == pytest.approx(v, abs=1e-9)  # repeated sample
         assert f.update(t - 0.005, (9, 9, 9)) == pytest.approx(v, abs=1e-9)  # out of order
         assert f.update(t + 0.0005, (9, 9, 9)) == pytest.approx(v, abs=1e-9)  # near-duplicate
     assert f.last_time == pytest.approx(t)
@@ -279,7 +299,7 @@ def test_filter_step_response_has_the_configured_time_constant():
     f = HumanVelocityFilter(cutoff_hz=fc)
     f.update(0.0, (0, 0, 0))
     t0 = 1 / 120
-    f.update(t0, (0, 0, 0))                   # at rest: v = 0
+    f.update(t0, (0, 0, 0))  # at rest: v = 0
     tau = 1 / (2 * math.pi * fc)
     # From t0 the hand moves at 1 m/s; samples at irregular 3/5/7 ms, the last one at t0 + tau.
     times, t, i = [], t0, 0
@@ -300,7 +320,7 @@ def test_filter_gap_restarts_and_garbage_is_rejected():
     f.update(0.0, (0, 0, 0))
     f.update(0.01, (0.01, 0, 0))
     assert f.velocity == pytest.approx((1.0, 0, 0))
-    assert f.update(0.5, (0.5, 0, 0)) is None       # gap: unknown again
+    assert f.update(0.5, (0.5, 0, 0)) is None  # gap: unknown again
     assert f.update(0.51, (0.53, 0, 0)) == pytest.approx((3.0, 0, 0))  # restart, no lag from 0
     before = f.velocity
     for bad in ((math.nan, 0, 0), (0, math.inf, 0), (1, 2)):
@@ -316,15 +336,15 @@ def test_filter_gap_restarts_and_garbage_is_rejected():
 
 @dataclass
 class Outcome:
-    min_moving_margin: float        # min over periods with |v| >= 1e-3 of separation - (C + Z_d + Z_r)
-    rest_margin: float | None       # separation when the robot last came to rest before the
-                                    # human reached C + Z_d + Z_r, minus C + Z_d + Z_r (None: never reached)
+    min_moving_margin: float  # min over periods with |v| >= 1e-3 of separation - (C + Z_d + Z_r)
+    rest_margin: float | None  # separation when the robot last came to rest before the
+    # human reached C + Z_d + Z_r, minus C + Z_d + Z_r (None: never reached)
     reached_cz: bool
     stops: int
     slowed_periods: int
-    spurious_stop: bool             # a stop began while the true separation was beyond S_p + band
-    errors: int                     # ruckig failures answered by braking (Smoother.fallback_count)
-    ruckig_errors: int              # all ruckig failures, including recovered ones
+    spurious_stop: bool  # a stop began while the true separation was beyond S_p + band
+    errors: int  # ruckig failures answered by braking (Smoother.fallback_count)
+    ruckig_errors: int  # all ruckig failures, including recovered ones
     robot_at_closest: tuple | None  # where the robot was when the human came closest
 
 
@@ -332,15 +352,30 @@ def _norm(v) -> float:
     return math.sqrt(sum(x * x for x in v))
 
 
-def simulate(theta: float, elev: float, speed: float, robot_dir, robot_speed: float,
-             pursuit: bool = False, offset: float = 0.0, goal=None, onset_s: float | None = None,
-             dropout_s: float | None = None, start_distance: float = 1.6, cfg: SeparationConfig = CFG,
-             seed: int = 0, latency_s: float = 0.040, rate_hz: float = 120.0, t_end: float = 2.0) -> Outcome:
+def simulate(
+    theta: float,
+    elev: float,
+    speed: float,
+    robot_dir,
+    robot_speed: float,
+    pursuit: bool = False,
+    offset: float = 0.0,
+    goal=None,
+    onset_s: float | None = None,
+    dropout_s: float | None = None,
+    start_distance: float = 1.6,
+    cfg: SeparationConfig = CFG,
+    seed: int = 0,
+    latency_s: float = 0.040,
+    rate_hz: float = 120.0,
+    t_end: float = 2.0,
+) -> Outcome:
     """The motion bridge's loop at 1 kHz against a human hand moving at constant speed.
 
     Robot: starts at (0, 0, 0.3) at ``robot_speed`` along ``robot_dir``, following a
     setpoint that keeps moving that way at that speed (the agent does not wait), through
-    the Smoother with the monitor's v_scale, braking when it says stop.  Human: at t = 0 ``start_distance`` from the robot in direction (``theta``,
+    the Smoother with the monitor's v_scale, braking when it says stop.  Human: at t = 0
+    ``start_distance`` from the robot in direction (``theta``,
     ``elev``), moving at ``speed`` since forever (or standing still until ``onset_s``):
 
     * straight line (``pursuit`` False): constant velocity towards ``goal``, by default
@@ -376,14 +411,15 @@ def simulate(theta: float, elev: float, speed: float, robot_dir, robot_speed: fl
         else:
             # The first moment the human could meet the robot on its course (1 ms scan).
             t = 0.0
-            while t < 10.0 and _norm([p0[i] + v0[i] * t - h0[i] for i in range(3)]) > \
-                    abs(speed) * max(t - (onset_s or 0.0), 0.0):
+            while t < 10.0 and _norm([p0[i] + v0[i] * t - h0[i] for i in range(3)]) > abs(speed) * max(
+                t - (onset_s or 0.0), 0.0
+            ):
                 t += 0.001
         goal = tuple(p0[i] + v0[i] * t + offset * side[i] for i in range(3))
     w = [goal[i] - h0[i] for i in range(3)]
     hv0 = tuple(speed * x / _norm(w) for x in w)
 
-    hist = [h0]        # true human position at n * DT, n >= 0
+    hist = [h0]  # true human position at n * DT, n >= 0
 
     def human_at(tc: float):
         if tc < 0.0:
@@ -426,8 +462,10 @@ def simulate(theta: float, elev: float, speed: float, robot_dir, robot_speed: fl
             out.stops += 1
             # A stop on a good measurement while the human is truly beyond S_p + band is
             # spurious (stops for a lost or stale tracker are not).
-            if not dec.human_speed_assumed and \
-                    _norm([a - b for a, b in zip(h, r_p)]) > dec.protective_distance_m + cfg.slow_band_m:
+            if (
+                not dec.human_speed_assumed
+                and _norm([a - b for a, b in zip(h, r_p)]) > dec.protective_distance_m + cfg.slow_band_m
+            ):
                 out.spurious_stop = True
         out.slowed_periods += dec.state is SsmState.SLOWED
         prev_state = dec.state
@@ -455,11 +493,11 @@ def simulate(theta: float, elev: float, speed: float, robot_dir, robot_speed: fl
         if sep <= CZ:
             out.reached_cz = True
             out.rest_margin = None if moving else last_rest_margin
-            break   # the rest (the hand passing through the robot's) proves nothing more
+            break  # the rest (the hand passing through the robot's) proves nothing more
         if sep < closest:
             closest, out.robot_at_closest = sep, p
         if t > 0.3 and sep > closest + 0.5:
-            break   # the human has gone past
+            break  # the human has gone past
     out.errors = sm.fallback_count
     out.ruckig_errors = sm.error_count
     return out
@@ -482,8 +520,11 @@ def adversarial_cases(full: bool = False):
     """
     speeds = (1.0, 1.6, 2.0) if full else (1.0, 2.0)
     motions = ("x", "diagonal", "still") if full else ("x", "diagonal")
-    kinds = ([(False, 0.0), (False, 0.1), (False, 0.3), (True, 0.0), (True, 0.1), (True, 0.3)]
-             if full else [(False, 0.0), (True, 0.1)])
+    kinds = (
+        [(False, 0.0), (False, 0.1), (False, 0.3), (True, 0.0), (True, 0.1), (True, 0.3)]
+        if full
+        else [(False, 0.0), (True, 0.1)]
+    )
     for mname in motions:
         rd, rs = ROBOT_MOTIONS[mname]
         for i in range(12):
@@ -491,10 +532,20 @@ def adversarial_cases(full: bool = False):
             elev = (0.0, 0.35, -0.35)[i % 3]
             for speed in speeds:
                 for pursuit, offset in kinds:
-                    yield (f"{mname} th={30 * i} el={elev:+.2f} v={speed} off={offset} "
-                           f"{'pursuit' if pursuit else 'straight'}",
-                           dict(theta=theta, elev=elev, offset=offset, speed=speed, robot_dir=rd,
-                                robot_speed=rs, pursuit=pursuit, seed=i))
+                    yield (
+                        f"{mname} th={30 * i} el={elev:+.2f} v={speed} off={offset} "
+                        f"{'pursuit' if pursuit else 'straight'}",
+                        dict(
+                            theta=theta,
+                            elev=elev,
+                            offset=offset,
+                            speed=speed,
+                            robot_dir=rd,
+                            robot_speed=rs,
+                            pursuit=pursuit,
+                            seed=i,
+                        ),
+                    )
 
 
 def _check(label: str, o: Outcome) -> None:
@@ -539,9 +590,11 @@ def test_adversarial_charges_find_the_robot_at_rest(capsys):
     reached = sum(o.reached_cz for o in outcomes.values())
     assert sum(o.stops for o in outcomes.values()) > 0
     with capsys.disabled():
-        print(f"\n[ssm] {len(cases)} runs, {reached} reached C+Z; worst rest margin {worst_rest[0] * 1000:.1f} mm "
-              f"({worst_rest[1]}); worst moving margin {worst_moving[0] * 1000:.1f} mm ({worst_moving[1]}); "
-              f"recovered ruckig errors {sum(o.ruckig_errors for o in outcomes.values())}")
+        print(
+            f"\n[ssm] {len(cases)} runs, {reached} reached C+Z; worst rest margin {worst_rest[0] * 1000:.1f} mm "
+            f"({worst_rest[1]}); worst moving margin {worst_moving[0] * 1000:.1f} mm ({worst_moving[1]}); "
+            f"recovered ruckig errors {sum(o.ruckig_errors for o in outcomes.values())}"
+        )
 
 
 def test_formula_alone_suffices_without_the_configured_reaction_slack():
@@ -552,17 +605,50 @@ def test_formula_alone_suffices_without_the_configured_reaction_slack():
         _check(label + " Tsys=0", simulate(**dict(kw, cfg=cfg)))
 
 
-@pytest.mark.parametrize("name, kw", [
-    # Passing the cruising robot 1.4 m to the side, head-on at 2 m/s: closing at 4 m/s.
-    ("pass-by", dict(theta=math.atan2(1.4, 1.5), elev=0.0, speed=2.0, robot_dir=(1, 0, 0), robot_speed=2.0,
-                     goal=(-5.0, 1.4, 0.3), start_distance=math.hypot(1.5, 1.4))),
-    # Standing 0.8 m behind a robot that moves away at full speed (speed ~0).
-    ("behind", dict(theta=math.pi, elev=0.0, speed=1e-3, robot_dir=(1, 0, 0), robot_speed=2.0,
-                    goal=(0.0, 0.0, 0.3), start_distance=0.8)),
-    # Withdrawing at 2 m/s from 0.5 m, robot still.
-    ("withdraw", dict(theta=0.0, elev=0.0, speed=-2.0, robot_dir=(0, 0, 0), robot_speed=0.0,
-                      goal=(0.0, 0.0, 0.3), start_distance=0.5)),
-])
+@pytest.mark.parametrize(
+    "name, kw",
+    [
+        # Passing the cruising robot 1.4 m to the side, head-on at 2 m/s: closing at 4 m/s.
+        (
+            "pass-by",
+            dict(
+                theta=math.atan2(1.4, 1.5),
+                elev=0.0,
+                speed=2.0,
+                robot_dir=(1, 0, 0),
+                robot_speed=2.0,
+                goal=(-5.0, 1.4, 0.3),
+                start_distance=math.hypot(1.5, 1.4),
+            ),
+        ),
+        # Standing 0.8 m behind a robot that moves away at full speed (speed ~0).
+        (
+            "behind",
+            dict(
+                theta=math.pi,
+                elev=0.0,
+                speed=1e-3,
+                robot_dir=(1, 0, 0),
+                robot_speed=2.0,
+                goal=(0.0, 0.0, 0.3),
+                start_distance=0.8,
+            ),
+        ),
+        # Withdrawing at 2 m/s from 0.5 m, robot still.
+        (
+            "withdraw",
+            dict(
+                theta=0.0,
+                elev=0.0,
+                speed=-2.0,
+                robot_dir=(0, 0, 0),
+                robot_speed=0.0,
+                goal=(0.0, 0.0, 0.3),
+                start_distance=0.5,
+            ),
+        ),
+    ],
+)
 def test_no_stop_while_the_human_stays_beyond_the_band(name, kw):
     o = simulate(**kw, t_end=1.0)
     assert o.stops == 0, name
@@ -570,8 +656,16 @@ def test_no_stop_while_the_human_stays_beyond_the_band(name, kw):
 
 
 def test_pass_by_far_away_is_not_even_slowed():
-    o = simulate(theta=math.atan2(2.0, 1.5), elev=0.0, speed=2.0, robot_dir=(1, 0, 0), robot_speed=2.0,
-                 goal=(-5.0, 2.0, 0.3), start_distance=2.5, t_end=1.0)
+    o = simulate(
+        theta=math.atan2(2.0, 1.5),
+        elev=0.0,
+        speed=2.0,
+        robot_dir=(1, 0, 0),
+        robot_speed=2.0,
+        goal=(-5.0, 2.0, 0.3),
+        start_distance=2.5,
+        t_end=1.0,
+    )
     assert o.stops == 0 and o.slowed_periods == 0
 
 
@@ -592,8 +686,10 @@ if __name__ == "__main__":
         reached = sum(o.reached_cz for o in outcomes.values())
         stops = sum(o.stops > 0 for o in outcomes.values())
         recovered = sum(o.ruckig_errors for o in outcomes.values())
-        print(f"{name}: {len(cases)} runs, {reached} reached C+Z, {stops} with a protective stop, "
-              f"{recovered} recovered ruckig errors, 0 braking fallbacks")
+        print(
+            f"{name}: {len(cases)} runs, {reached} reached C+Z, {stops} with a protective stop, "
+            f"{recovered} recovered ruckig errors, 0 braking fallbacks"
+        )
         print(f"  worst rest margin   {worst_rest[0] * 1000:7.1f} mm  ({worst_rest[1]})")
         print(f"  worst moving margin {worst_moving[0] * 1000:7.1f} mm  ({worst_moving[1]})")
     print(f"{time.perf_counter() - t0:.0f} s")

@@ -10,9 +10,18 @@ from papac_net.task import load_task_config
 CFG = load_task_config()
 P = ModelParams()
 
-REQUIRED = ("trials_requested", "trials_completed", "agent_pick_share", "agent_pass_rate",
-            "partner_pick_share", "partner_pass_rate", "trial_time_mean_s", "trial_time_sd_s",
-            "peak_speed_first_half_share", "seed")
+REQUIRED = (
+    "trials_requested",
+    "trials_completed",
+    "agent_pick_share",
+    "agent_pass_rate",
+    "partner_pick_share",
+    "partner_pass_rate",
+    "trial_time_mean_s",
+    "trial_time_sd_s",
+    "peak_speed_first_half_share",
+    "seed",
+)
 
 
 def test_no_deadlock_over_many_seeds_with_either_partner():

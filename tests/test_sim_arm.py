@@ -44,7 +44,9 @@ def dh_flange(q: np.ndarray, base_pose: tuple[float, float, float]) -> np.ndarra
     t[:3, 3] = (bx, by, 0.0)
     for (d, a, alpha), theta in zip(UR5E_DH, q):
         ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-        t = t @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]])
+        t = t @ np.array(
+            [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]]
+        )
     return t
 
 
@@ -189,7 +191,9 @@ TOUR_A = [REST_A, (-0.05, 0.62, 0.08), (-0.6, 0.5, 0.02), (0.6, 0.7524, 0.02)]
 TOUR_S = [1.5, 1.5, 2.4]
 
 
-@pytest.mark.parametrize("side, period_s, p99_mm, max_mm", [("A", 0.001, 0.5, 0.5), ("B", 0.001, 0.5, 0.5), ("A", 0.004, 1.0, 1.0)])
+@pytest.mark.parametrize(
+    "side, period_s, p99_mm, max_mm", [("A", 0.001, 0.5, 0.5), ("B", 0.001, 0.5, 0.5), ("A", 0.004, 1.0, 1.0)]
+)
 def test_tracks_a_smooth_rest_disc_target_tour(side: str, period_s: float, p99_mm: float, max_mm: float) -> None:
     # Measured at 1 ms: p50 0.11, p99 0.17, max 0.17 mm; at 4 ms: 0.23 / 0.33 / 0.33 mm
     # (the PD servo's lag behind its reference under acceleration: M qdd / kp).  The
@@ -265,7 +269,14 @@ def test_unreachable_setpoints_keep_joints_within_limits() -> None:
     arm = SimArm()
     arm.start()
     bx, by, _ = arm.base_pose
-    unreachable = [(3.0, 3.0, 3.0), (-5.0, -5.0, -1.0), (bx, by, 0.05), (bx + 0.05, by, 0.0), (0.8, 0.83, 0.0), (bx, by, 2.0)]
+    unreachable = [
+        (3.0, 3.0, 3.0),
+        (-5.0, -5.0, -1.0),
+        (bx, by, 0.05),
+        (bx + 0.05, by, 0.0),
+        (0.8, 0.83, 0.0),
+        (bx, by, 2.0),
+    ]
     for target in unreachable:
         for _ in range(1500):
             arm.command(target, ZERO, ZERO)

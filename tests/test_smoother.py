@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
-
-from bridges.motion.limits import MotionLimits
 from limitcheck import check_stream
+
 from bridges.motion.bench import measure_smoother_cost
+from bridges.motion.limits import MotionLimits
 from bridges.motion.smoother import (
     MIN_V_SCALE,
     MotionState,
@@ -59,16 +59,22 @@ class LimitChecker:
         self.p: list[tuple] = []
         self.v: list[tuple] = []
         self.a: list[tuple] = []
-        self.braking: list[bool] = []   # per sample k >= 1: interval (k-1, k) may use braking limits
+        self.braking: list[bool] = []  # per sample k >= 1: interval (k-1, k) may use braking limits
         self.vcap: list[float | None] = []  # per sample: scaled velocity cap that must hold, or None
 
     def start(self, p, v, a) -> None:
-        self.p.append(tuple(p)); self.v.append(tuple(v)); self.a.append(tuple(a))
-        self.braking.append(True); self.vcap.append(None)
+        self.p.append(tuple(p))
+        self.v.append(tuple(v))
+        self.a.append(tuple(a))
+        self.braking.append(True)
+        self.vcap.append(None)
 
     def record(self, state, braking_allowed: bool, vcap: float | None) -> None:
-        self.p.append(tuple(state.p)); self.v.append(tuple(state.v)); self.a.append(tuple(state.a))
-        self.braking.append(braking_allowed); self.vcap.append(vcap)
+        self.p.append(tuple(state.p))
+        self.v.append(tuple(state.v))
+        self.a.append(tuple(state.a))
+        self.braking.append(braking_allowed)
+        self.vcap.append(vcap)
 
     def check(self) -> None:
         check_stream(self.p, self.v, self.a, self.braking, self.dt, LIM, self.vcap)
@@ -86,14 +92,14 @@ def _constant_accel_stream(acc: float, n: int = 6, jump_at: int | None = None) -
 
 def test_checker_catches_violations():
     """The checker must fail on streams that break a limit, or passing it proves nothing."""
-    _constant_accel_stream(10.0).check()                    # within the normal 15 m/s^2
+    _constant_accel_stream(10.0).check()  # within the normal 15 m/s^2
     with pytest.raises(AssertionError, match="acceleration"):
-        _constant_accel_stream(20.0).check()                # above the normal limit
+        _constant_accel_stream(20.0).check()  # above the normal limit
     with pytest.raises(AssertionError):
-        _constant_accel_stream(10.0, jump_at=3).check()     # a 1 mm jump in position
+        _constant_accel_stream(10.0, jump_at=3).check()  # a 1 mm jump in position
     c = _constant_accel_stream(20.0)
     c.braking = [True] * len(c.braking)
-    c.check()                                               # allowed under the braking limits
+    c.check()  # allowed under the braking limits
     # Jerk of 400 m/s^3 on x (normal limit 300), integrated exactly from rest.
     c, j = LimitChecker(), 400.0
     c.start((0, 0, 0), (0, 0, 0), (0, 0, 0))
@@ -107,15 +113,18 @@ def test_checker_catches_violations():
 # --------------------------------------------------------------------- limits
 
 
-@pytest.mark.parametrize("kwargs, needle", [
-    ({"max_velocity": (2.0, -1.0, 1.0)}, "max_velocity[y]"),
-    ({"max_acceleration": (15.0, 15.0, math.nan)}, "max_acceleration[z]"),
-    ({"max_jerk": (math.inf, 300.0, 200.0)}, "max_jerk[x]"),
-    ({"brake_jerk": (600.0, 600.0, 0.0)}, "brake_jerk[z]"),
-    ({"max_velocity": (2.0, 2.0)}, "max_velocity"),
-    ({"brake_acceleration": (10.0, 25.0, 18.0)}, "brake_acceleration[x]"),
-    ({"brake_jerk": (600.0, 100.0, 400.0)}, "brake_jerk[y]"),
-])
+@pytest.mark.parametrize(
+    "kwargs, needle",
+    [
+        ({"max_velocity": (2.0, -1.0, 1.0)}, "max_velocity[y]"),
+        ({"max_acceleration": (15.0, 15.0, math.nan)}, "max_acceleration[z]"),
+        ({"max_jerk": (math.inf, 300.0, 200.0)}, "max_jerk[x]"),
+        ({"brake_jerk": (600.0, 600.0, 0.0)}, "brake_jerk[z]"),
+        ({"max_velocity": (2.0, 2.0)}, "max_velocity"),
+        ({"brake_acceleration": (10.0, 25.0, 18.0)}, "brake_acceleration[x]"),
+        ({"brake_jerk": (600.0, 100.0, 400.0)}, "brake_jerk[y]"),
+    ],
+)
 def test_limits_refuse_bad_values_naming_the_field(kwargs, needle):
     with pytest.raises(ValueError, match=re.escape(needle)):
         MotionLimits(**kwargs)
@@ -136,15 +145,15 @@ coord = st.floats(-1.5, 1.5, allow_nan=False)
 position = st.tuples(coord, coord, st.floats(-0.5, 1.0))
 # Beyond the velocity limits on purpose: the smoother must clip, not fail.
 velocity = st.tuples(st.floats(-2.5, 2.5), st.floats(-2.5, 2.5), st.floats(-1.5, 1.5))
-scale = st.one_of(st.just(0.0), st.just(1.0), st.floats(0.0, 1.0),
-                  st.sampled_from([1e-4, MIN_V_SCALE, 2e-3, 0.05, 0.3]))
+scale = st.one_of(
+    st.just(0.0), st.just(1.0), st.floats(0.0, 1.0), st.sampled_from([1e-4, MIN_V_SCALE, 2e-3, 0.05, 0.3])
+)
 segment = st.one_of(
     st.tuples(st.just("hold"), st.integers(1, 150), position, velocity, scale),
     st.tuples(st.just("ramp"), st.integers(2, 120), position, velocity, scale, scale),
     st.tuples(st.just("jitter"), st.integers(2, 60), position, velocity, scale),
     st.tuples(st.just("brake"), st.integers(1, 200)),
-    st.tuples(st.just("garbage"), st.sampled_from(["p", "v", "s"]),
-              st.sampled_from([math.nan, math.inf, -math.inf])),
+    st.tuples(st.just("garbage"), st.sampled_from(["p", "v", "s"]), st.sampled_from([math.nan, math.inf, -math.inf])),
 )
 
 
@@ -154,8 +163,8 @@ def _run_stream(segments, start_p=(0.0, 0.0, 0.2)):
     sm.reset(start_p)
     chk = LimitChecker()
     chk.start(*sm.state)
-    last_event = 0      # index of the last braking event (sample index)
-    zero_run = 0        # consecutive braking periods (brake() or v_scale < MIN_V_SCALE)
+    last_event = 0  # index of the last braking event (sample index)
+    zero_run = 0  # consecutive braking periods (brake() or v_scale < MIN_V_SCALE)
     prev_s = 1.0
     k = 0
     modes_seen: set[SmootherMode] = set()
@@ -201,9 +210,11 @@ def _run_stream(segments, start_p=(0.0, 0.0, 0.2)):
         else:
             _, which, bad = seg
             before = (sm.state, sm.mode, sm.error_count)
-            args = {"p": ((bad, 0.0, 0.0), (0, 0, 0), 1.0),
-                    "v": ((0.0, 0.0, 0.0), (0.0, bad, 0.0), 1.0),
-                    "s": ((0.0, 0.0, 0.0), (0, 0, 0), bad)}[which]
+            args = {
+                "p": ((bad, 0.0, 0.0), (0, 0, 0), 1.0),
+                "v": ((0.0, 0.0, 0.0), (0.0, bad, 0.0), 1.0),
+                "s": ((0.0, 0.0, 0.0), (0, 0, 0), bad),
+            }[which]
             with pytest.raises(ValueError):
                 sm.step(*args)
             assert (sm.state, sm.mode, sm.error_count) == before, "a rejected input changed the smoother"
@@ -223,13 +234,15 @@ def test_random_setpoint_streams_stay_within_limits(segments, start):
 def test_handpicked_stream_exercises_every_mode():
     """Jumps, full-speed cruise, 1->0->1 and 1->0.2 flips mid-motion, a ramp to zero, a stop."""
     far = (1.4, -1.2, 0.8)
-    segs = [("hold", 400, far, (0, 0, 0), 1.0),
-            ("hold", 30, (-1.4, 1.2, 0.0), (2.5, -2.5, 1.5), 1.0),   # jump while at speed
-            ("hold", 40, (-1.4, 1.2, 0.0), (0, 0, 0), 0.0),          # sudden 1 -> 0
-            ("hold", 200, far, (0, 0, 0), 1.0),                       # 0 -> 1 mid-brake
-            ("hold", 60, far, (0, 0, 0), 0.2),                        # sudden 1 -> 0.2 at speed
-            ("ramp", 100, (-1.4, 1.2, 0.0), (0, 0, 0), 1.0, 0.0),
-            ("brake", 250)]
+    segs = [
+        ("hold", 400, far, (0, 0, 0), 1.0),
+        ("hold", 30, (-1.4, 1.2, 0.0), (2.5, -2.5, 1.5), 1.0),  # jump while at speed
+        ("hold", 40, (-1.4, 1.2, 0.0), (0, 0, 0), 0.0),  # sudden 1 -> 0
+        ("hold", 200, far, (0, 0, 0), 1.0),  # 0 -> 1 mid-brake
+        ("hold", 60, far, (0, 0, 0), 0.2),  # sudden 1 -> 0.2 at speed
+        ("ramp", 100, (-1.4, 1.2, 0.0), (0, 0, 0), 1.0, 0.0),
+        ("brake", 250),
+    ]
     sm, modes_seen, _ = _run_stream(segs)
     assert {SmootherMode.TRACK, SmootherMode.SHED, SmootherMode.BRAKE} <= modes_seen
     assert max(abs(x) for x in sm.state.v) <= 1e-12
@@ -238,8 +251,11 @@ def test_handpicked_stream_exercises_every_mode():
 # --------------------------------------------------------------------- rejection
 
 
-@given(st.sampled_from(["target_p", "target_v", "v_scale"]), st.integers(0, 2),
-       st.sampled_from([math.nan, math.inf, -math.inf]))
+@given(
+    st.sampled_from(["target_p", "target_v", "v_scale"]),
+    st.integers(0, 2),
+    st.sampled_from([math.nan, math.inf, -math.inf]),
+)
 @settings(max_examples=40, deadline=None)
 def test_non_finite_setpoints_are_rejected_before_ruckig(which, axis, bad):
     sm = Smoother(LIM, DT)
@@ -271,7 +287,7 @@ def test_reset_refuses_states_outside_the_envelope():
     with pytest.raises(ValueError, match=r"a\[z\]"):
         sm.reset((0, 0, 0), (0, 0, 0), (0, 0, 19.0))
     with pytest.raises(ValueError, match="overshoot"):
-        sm.reset((0, 0, 0), (2.0, 0, 0), (1.0, 0, 0))   # at the limit and still accelerating
+        sm.reset((0, 0, 0), (2.0, 0, 0), (1.0, 0, 0))  # at the limit and still accelerating
     with pytest.raises(ValueError, match="dt"):
         Smoother(LIM, 0.0)
 
@@ -298,10 +314,17 @@ def _brake_to_rest(sm: Smoother, max_steps=2000):
     raise AssertionError("brake did not come to rest")
 
 
-@pytest.mark.parametrize("direction, straight", [
-    ((1, 0, 0), True), ((0, -1, 0), True), ((0, 0, 1), True), ((1, 1, 0), True),
-    ((1, -0.5, 0.3), False), ((-0.2, 1, -1), False),
-])
+@pytest.mark.parametrize(
+    "direction, straight",
+    [
+        ((1, 0, 0), True),
+        ((0, -1, 0), True),
+        ((0, 0, 1), True),
+        ((1, 1, 0), True),
+        ((1, -0.5, 0.3), False),
+        ((-0.2, 1, -1), False),
+    ],
+)
 def test_stop_from_full_speed_matches_ruckig_prediction(direction, straight):
     sm = Smoother(LIM, DT)
     sm.reset((0.0, 0.0, 0.0))
@@ -340,8 +363,11 @@ def _in_envelope(v, a) -> bool:
 
 
 @settings(max_examples=80, deadline=None)
-@given(position, st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-1.2, 1.2)),
-       st.tuples(st.floats(-25, 25), st.floats(-25, 25), st.floats(-18, 18)))
+@given(
+    position,
+    st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-1.2, 1.2)),
+    st.tuples(st.floats(-25, 25), st.floats(-25, 25), st.floats(-18, 18)),
+)
 def test_stopping_estimate_is_what_brake_does(p, v, a):
     """From any state in the envelope: brake() follows ruckig's stopping trajectory exactly."""
     assume(_in_envelope(v, a))
@@ -370,7 +396,8 @@ def test_lowering_v_scale_at_full_speed_sheds_then_tracks():
     speeds, modes = [], []
     for k in range(400):
         s = sm.step((50.0, 0.0, 0.0), (0, 0, 0), 0.3)
-        speeds.append(abs(s.v[0])); modes.append(sm.mode)
+        speeds.append(abs(s.v[0]))
+        modes.append(sm.mode)
         chk.record(s, braking_allowed=k < SETTLE, vcap=0.3 if k >= SETTLE else None)
     chk.check()
     speeds = np.array(speeds)
@@ -393,7 +420,7 @@ def test_zero_then_one_mid_brake_resumes_without_breaking_limits():
     _cruise(sm, (1, 1, 0.5))
     chk = LimitChecker()
     chk.start(*sm.state)
-    for k in range(60):   # braking hard: |a| reaches brake_acceleration, above max_acceleration
+    for k in range(60):  # braking hard: |a| reaches brake_acceleration, above max_acceleration
         chk.record(sm.step((50, 50, 25), (0, 0, 0), 0.0), True, None)
     assert abs(sm.state.a[0]) > LIM.max_acceleration[0]
     modes = []
@@ -425,7 +452,7 @@ def test_ruckig_failure_brakes_continuously_and_is_counted():
     for _ in range(50):
         sm.step((0.0, 0.0, 0.0), (0, 0, 0), 1.0)
     assert sm.mode is SmootherMode.TRACK and sm.error_count == errors
-    assert np.linalg.norm(sm.state.v) > 0.1   # moving again, towards a sane target
+    assert np.linalg.norm(sm.state.v) > 0.1  # moving again, towards a sane target
 
 
 # A valid mid-motion input on which ruckig 0.19.4's time synchronisation fails ("error in
@@ -459,7 +486,7 @@ def test_time_sync_failure_is_retried_unsynchronised_not_braked():
     chk.start(*sm.state)
     chk.record(sm.step(c["target_p"], c["target_v"], 1.0), False, None)
     assert sm.error_count == 1 and sm.fallback_count == 0 and sm.mode is SmootherMode.TRACK
-    for _ in range(100):   # and carries on synchronised
+    for _ in range(100):  # and carries on synchronised
         chk.record(sm.step(c["target_p"], c["target_v"], 1.0), False, None)
     chk.check()
     assert sm.fallback_count == 0
@@ -474,7 +501,9 @@ def test_last_resort_brake_respects_limits_and_stops(v0, a0, axis):
     ps, vs, as_ = [p], [v], [a]
     for _ in range(1000):
         p, v, a = _fallback_brake_axis(p, v, a, amax, jmax, DT)
-        ps.append(p); vs.append(v); as_.append(a)
+        ps.append(p)
+        vs.append(v)
+        as_.append(a)
         if v == 0.0 and a == 0.0:
             break
     assert v == 0.0 and a == 0.0, "did not stop"
@@ -489,4 +518,3 @@ def test_step_cost_measurement_runs():
     cost = measure_smoother_cost(n=300)
     assert set(cost) >= {"stopping", "monitor", "step", "total", "periods_per_state"}
     assert 0 < cost["total"]["median_us"] <= cost["total"]["p99_us"]
-

@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 import msgpack
+from netutil import free_udp_port, records, wait_for
 from pythonosc.udp_client import SimpleUDPClient
 
-from netutil import free_udp_port, records, wait_for
 from papac_net.model import ModelParams
 from papac_net.wire import contract as c
 from papac_net.wire.codec import decode
@@ -54,11 +54,15 @@ class Wire:
     def __post_init__(self) -> None:
         t = self.procs.table
         self.session = open_session(connect=[self.procs.endpoint])
-        self.subs = [self.session.declare_subscriber(key, self._cb(kind, into)) for kind, key, into in (
-            (c.Kind.AGENT_STATE, c.agent_state_key(t, AGENT), self.state),
-            (c.Kind.AGENT_SETPOINT, c.agent_setpoint_key(t, AGENT), self.setpoint),
-            (c.Kind.TASK_STATE, c.task_state_key(t), self.task),
-            (c.Kind.TRACKER_HAND, c.tracker_hand_key(t, HUMAN), self.hand))]
+        self.subs = [
+            self.session.declare_subscriber(key, self._cb(kind, into))
+            for kind, key, into in (
+                (c.Kind.AGENT_STATE, c.agent_state_key(t, AGENT), self.state),
+                (c.Kind.AGENT_SETPOINT, c.agent_setpoint_key(t, AGENT), self.setpoint),
+                (c.Kind.TASK_STATE, c.task_state_key(t), self.task),
+                (c.Kind.TRACKER_HAND, c.tracker_hand_key(t, HUMAN), self.hand),
+            )
+        ]
 
     def _cb(self, kind: c.Kind, into: list):
         def cb(sample: Any) -> None:
@@ -67,6 +71,7 @@ class Wire:
             decode(kind, raw)  # the node's output honours the contract (raises otherwise)
             with self.lock:
                 into.append((now, msgpack.unpackb(raw)))
+
         return cb
 
     def last_task(self) -> dict:
@@ -94,8 +99,9 @@ def _start_task_and_agent(procs, tmp_path: Path, trials: int = 1, seed: int = 1)
     wire = Wire(procs)
     # The agent is up and heard once its state arrives; the task once its state carries
     # where the agent's hand is (hand/<id>/actual reached it).
-    assert wait_for(lambda: wire.state and AGENT in wire.last_task().get("hands", {}), 30), \
+    assert wait_for(lambda: wire.state and AGENT in wire.last_task().get("hands", {}), 30), (
         procs.log("agent")[-2000:] + procs.log("task")[-2000:]
+    )
     return wire, rec
 
 
@@ -141,8 +147,15 @@ def _off_line(p, a, b) -> float:
     return abs((p[0] - ax) * (by - ay) - (p[1] - ay) * (bx - ax)) / math.hypot(bx - ax, by - ay)
 
 
-def _check_response(procs, wire: Wire, parked: tuple[float, float], t_free: float, t_move: float,
-                    disc: tuple[float, float], rest: tuple[float, float]) -> dict:
+def _check_response(
+    procs,
+    wire: Wire,
+    parked: tuple[float, float],
+    t_free: float,
+    t_move: float,
+    disc: tuple[float, float],
+    rest: tuple[float, float],
+) -> dict:
     """Hand parked on PAPAc's path: PAPAc stays off the disc; hand gone far: PAPAc picks it up."""
     assert t_move - t_free >= PARKED_S, f"the disc was out for only {t_move - t_free:.2f} s with the hand parked"
     assert _off_line(parked, rest, disc) < 0.1, "the parked hand is not on PAPAc's straight path"
@@ -152,11 +165,14 @@ def _check_response(procs, wire: Wire, parked: tuple[float, float], t_free: floa
     closest = min(math.dist(p[:2], disc) for p in sp)
     assert closest >= KEEP_OFF_DISC_M, f"PAPAc went for a disc the person's hand was nearer to ({closest:.2f} m)"
     assert "pickup" not in goals, goals
-    picked = wait_for(lambda: (wire.last_task().get("disc") or {}).get("holder") == AGENT
-                      or procs.procs["task"].poll() is not None, 15)
+    picked = wait_for(
+        lambda: (wire.last_task().get("disc") or {}).get("holder") == AGENT or procs.procs["task"].poll() is not None,
+        15,
+    )
     picks = [t for t, s in wire.snapshot()["task"] if t > t_move and (s.get("disc") or {}).get("holder") == AGENT]
-    assert picked and picks, ("PAPAc never picked the disc up once the person's hand was far away; agent log:\n"
-                              + procs.log("agent")[-2000:])
+    assert picked and picks, (
+        "PAPAc never picked the disc up once the person's hand was far away; agent log:\n" + procs.log("agent")[-2000:]
+    )
     return {"closest_parked_m": closest, "pick_after_s": picks[0] - t_move}
 
 
@@ -198,15 +214,20 @@ def test_sim_source_is_seen_fresh_and_drives_the_pick_decision(procs, tmp_path):
             hd = next(x for tt, x in reversed(snap["hand"]) if tt <= t)
             disc = st["disc"]["p"][:2]
             d_s, d_sc = math.dist(sp["p"][:2], disc), math.dist(hd["p"][:2], disc)
-            expect = ((p.sigma_s - d_s / p.R_s) * p.delta_s - (p.sigma_sc - d_sc / p.R_sc) * p.delta_sc
-                      + p.impatience * (t - free_since))
+            expect = (
+                (p.sigma_s - d_s / p.R_s) * p.delta_s
+                - (p.sigma_sc - d_sc / p.R_sc) * p.delta_sc
+                + p.impatience * (t - free_since)
+            )
             res.append(abs(s["alpha_s"] - expect))
             spread.append(s["alpha_s"])
         assert len(res) >= 10, f"only {len(res)} agent states with a free disc"
         res.sort()
         median = res[len(res) // 2]
-        print(f"sim: alpha_s vs eq 9 from the wire: median |error| {median:.3f} over {len(res)} states, "
-              f"alpha_s {min(spread):.2f}..{max(spread):.2f}")
+        print(
+            f"sim: alpha_s vs eq 9 from the wire: median |error| {median:.3f} over {len(res)} states, "
+            f"alpha_s {min(spread):.2f}..{max(spread):.2f}"
+        )
         assert median < 0.3, f"alpha_s does not follow the person's hand (median error {median:.2f})"
         assert max(spread) - min(spread) > 1.0, "alpha_s never moved"
     finally:
@@ -224,8 +245,13 @@ def test_replay_source_without_velocity_is_seen_and_steers_papac(procs, tmp_path
         t = 0.0
         for i in range(int(park_s * rate)):  # a still hand sways a few mm
             t = i / rate
-            rows.append((t, parked[0] + 0.003 * math.sin(2 * math.pi * 0.7 * t),
-                         parked[1] + 0.002 * math.sin(2 * math.pi * 1.1 * t)))
+            rows.append(
+                (
+                    t,
+                    parked[0] + 0.003 * math.sin(2 * math.pi * 0.7 * t),
+                    parked[1] + 0.002 * math.sin(2 * math.pi * 1.1 * t),
+                )
+            )
         for x, y in _min_jerk(rows[-1][1:], g["far"], int(move_s * rate)):
             t += 1 / rate
             rows.append((t, x, y))
@@ -244,8 +270,7 @@ def test_replay_source_without_velocity_is_seen_and_steers_papac(procs, tmp_path
         t_free = next(t for t, s in wire.snapshot()["task"] if s["phase"] == "free")
         disc = tuple(wire.last_task()["disc"]["p"][:2])
         # The replay leaves the parked spot at park_s into the file: the first sample off it.
-        assert wait_for(lambda: any(math.dist(h["p"][:2], parked) > 0.02 for _, h in wire.snapshot()["hand"]),
-                        15)
+        assert wait_for(lambda: any(math.dist(h["p"][:2], parked) > 0.02 for _, h in wire.snapshot()["hand"]), 15)
         t_move = next(t for t, h in wire.snapshot()["hand"] if math.dist(h["p"][:2], parked) > 0.02)
         _check_fresh(procs, wire, first, t_move)  # the symptom first, then what follows from it
         print("\nreplay:", _check_response(procs, wire, parked, t_free, t_move, disc, g["me"]))
@@ -276,6 +301,7 @@ def _osc_session(procs, tmp_path, with_velocity: bool) -> None:
                     sent_first.append(time.monotonic())
                 osc.send_message(f"/papac/{HUMAN}/hand", args)
                 time.sleep(0.01)
+
         threading.Thread(target=person, daemon=True).start()
         assert wait_for(lambda: wire.last_task().get("phase") == "free", 20), procs.log("task")[-2000:]
         t_free = next(t for t, s in wire.snapshot()["task"] if s["phase"] == "free")

@@ -111,6 +111,7 @@ def test_stuck_trial_is_abandoned_not_hung():
 
 def test_targets_balanced_and_blocks_split():
     import random
+
     seq = balanced_targets(150, 5, random.Random(0))
     assert collections.Counter(seq) == {i: 30 for i in range(5)}
     assert seq != sorted(seq)

@@ -15,9 +15,11 @@ from papac_net.task import Layout
 
 def test_replay_releases_samples_at_their_original_timing(tmp_path):
     f = tmp_path / "paths.csv"
-    f.write_text("trial,actor,t_s,x_m,y_m,z_m\n"
-                 "0,human,10.00,0.1,0.2,0.0\n0,papac,10.00,0.5,0.5,0.0\n"
-                 "0,human,10.50,0.2,0.2,0.0\n0,human,11.00,0.3,0.2,0.0\n")
+    f.write_text(
+        "trial,actor,t_s,x_m,y_m,z_m\n"
+        "0,human,10.00,0.1,0.2,0.0\n0,papac,10.00,0.5,0.5,0.0\n"
+        "0,human,10.50,0.2,0.2,0.0\n0,human,11.00,0.3,0.2,0.0\n"
+    )
     src = ReplaySource(f, actor="human")
     w = World()
     assert [s.p[0] for s in src.poll(100.0, w)] == [0.1]
@@ -26,12 +28,15 @@ def test_replay_releases_samples_at_their_original_timing(tmp_path):
     assert [s.p[0] for s in src.poll(101.2, w)] == [0.3] and src.finished
 
 
-@pytest.mark.parametrize("text, match", [
-    ("t_s,actor,x_m\n1,a,0\n", "missing column"),
-    ("t_s,actor,x_m,y_m,z_m\n1,a,0,zero,0\n", "not a number"),
-    ("t_s,actor,x_m,y_m,z_m\n2,a,0,0,0\n1,a,0,0,0\n", "backwards"),
-    ("t_s,actor,x_m,y_m,z_m\n1,a,nan,0,0\n", "non-finite"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("t_s,actor,x_m\n1,a,0\n", "missing column"),
+        ("t_s,actor,x_m,y_m,z_m\n1,a,0,zero,0\n", "not a number"),
+        ("t_s,actor,x_m,y_m,z_m\n2,a,0,0,0\n1,a,0,0,0\n", "backwards"),
+        ("t_s,actor,x_m,y_m,z_m\n1,a,nan,0,0\n", "non-finite"),
+    ],
+)
 def test_replay_refuses_bad_files_clearly(tmp_path, text, match):
     f = tmp_path / "bad.csv"
     f.write_text(text)
@@ -70,8 +75,17 @@ def test_osc_source_takes_python_osc_messages_and_counts_garbage():
 
 def test_sim_source_reports_at_its_rate_and_reaches_for_a_free_disc():
     src = SimHumanSource("human", ModelParams(), Layout(), seed=1, rate_hz=100.0)
-    w = World(phase="free", trial=0, disc_x=-0.6, disc_y=0.5, target_x=0.6, target_y=0.75,
-              sides={"human": "B", "papac": "A"}, agent_hand=(0.3, 0.15, 0.0, 0.0), agent_present=True)
+    w = World(
+        phase="free",
+        trial=0,
+        disc_x=-0.6,
+        disc_y=0.5,
+        target_x=0.6,
+        target_y=0.75,
+        sides={"human": "B", "papac": "A"},
+        agent_hand=(0.3, 0.15, 0.0, 0.0),
+        agent_present=True,
+    )
     samples, t = [], 1000.0
     for _ in range(1500):  # 1.5 s of wall clock, polled every ms
         t += 0.001

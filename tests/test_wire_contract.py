@@ -11,14 +11,13 @@ from pathlib import Path
 from typing import Any
 
 import msgpack
+import msgspec
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from papac_net.wire import contract as c
-import msgspec
-
 from papac_net.wire.codec import MESSAGE_TYPES, REASONS, UNSET, Inbox, Outbox, WireError, decode, encode
 from papac_net.wire.contract import REGISTRY, Kind
 
@@ -29,25 +28,52 @@ PAYLOAD_KINDS = [k for k, s in REGISTRY.items() if s.has_payload]
 VALID: dict[Kind, dict[str, Any]] = {
     Kind.TRACKER_HAND: {"p": [0.1, 0.2, 0.05], "vel": [0.0, -0.5, 0.1]},
     Kind.TASK_STATE: {
-        "trial": 3, "block": 0, "phase": "held",
+        "trial": 3,
+        "block": 0,
+        "phase": "held",
         "disc": {"p": [-0.6, 0.4, 0.0], "holder": "human", "passed_by": None},
         "target": {"index": 2, "p": [0.6, 0.418]},
-        "sides": {"human": "A", "papac": "B"}, "trials_completed": 3, "trials_total": 300,
+        "sides": {"human": "A", "papac": "B"},
+        "trials_completed": 3,
+        "trials_total": 300,
     },
-    Kind.TASK_LAYOUT: {"table": {"length": 1.65, "width": 0.836}, "targets": [[0.6, 0.0836], [0.6, 0.2508]],
-                       "colours": ["red", "yellow"], "n": 5, "flag": True, "none": None},
+    Kind.TASK_LAYOUT: {
+        "table": {"length": 1.65, "width": 0.836},
+        "targets": [[0.6, 0.0836], [0.6, 0.2508]],
+        "colours": ["red", "yellow"],
+        "n": 5,
+        "flag": True,
+        "none": None,
+    },
     Kind.TASK_EVENTS: {"kind": "pick", "trial": 3, "actor": "human", "p": [-0.6, 0.4, 0.0]},
     Kind.AGENT_SETPOINT: {"p": [0.3, 0.7, 0.1], "vel": [0.1, 0.0, 0.0], "src_seq": 41},
-    Kind.AGENT_STATE: {"goal": "pickup", "x_s": 0.4, "x_p": -0.2, "alpha_s": 1.5, "alpha_p": 0.0,
-                       "coactor_present": True, "coactor_fresh": False,
-                       "rejected": {"papac/default/tracker/human/hand": 2}},
+    Kind.AGENT_STATE: {
+        "goal": "pickup",
+        "x_s": 0.4,
+        "x_p": -0.2,
+        "alpha_s": 1.5,
+        "alpha_p": 0.0,
+        "coactor_present": True,
+        "coactor_fresh": False,
+        "rejected": {"papac/default/tracker/human/hand": 2},
+    },
     Kind.HAND_ACTUAL: {"p": [0.3, 0.7, 0.1]},
-    Kind.BRIDGE_STATE: {"mode": "slowed", "separation_m": 0.42, "s_p_m": 0.3, "v_scale": 0.5,
-                        "counters": {"protective_stops": 1}, "held": False,
-                        "keep_out": {"centre": [-0.14, 0.26], "radius": 0.22, "tail": [0.0, -1.0]}},
+    Kind.BRIDGE_STATE: {
+        "mode": "slowed",
+        "separation_m": 0.42,
+        "s_p_m": 0.3,
+        "v_scale": 0.5,
+        "counters": {"protective_stops": 1},
+        "held": False,
+        "keep_out": {"centre": [-0.14, 0.26], "radius": 0.22, "tail": [0.0, -1.0]},
+    },
     Kind.BRIDGE_COMMAND: {"p": [0.3, 0.7, 0.1], "vel": [0.1, 0.0, 0.0], "acc": [1.0, 0.0, -2.0]},
-    Kind.NODE_STATUS: {"accepted": {"papac/t/task/state": 120}, "rejected": {"papac/t/task/state": 2}, "errors": {},
-                       "uptime_s": 12.5},
+    Kind.NODE_STATUS: {
+        "accepted": {"papac/t/task/state": 120},
+        "rejected": {"papac/t/task/state": 2},
+        "errors": {},
+        "uptime_s": 12.5,
+    },
 }
 
 
@@ -120,8 +146,9 @@ def test_messages_are_immutable_and_typed():
 
 def test_encode_fills_v_and_t_and_takes_numpy():
     before = time.time()
-    out = decode("tracker_hand", encode("tracker_hand", seq=np.int64(3), p=np.array([1, 2, 3]),
-                                        vel=(np.float32(0.5), 0, 0)))
+    out = decode(
+        "tracker_hand", encode("tracker_hand", seq=np.int64(3), p=np.array([1, 2, 3]), vel=(np.float32(0.5), 0, 0))
+    )
     assert out.v == 1 and before <= out.t <= time.time() + 1
     assert out.seq == 3 and out.p == (1.0, 2.0, 3.0) and out.vel == (0.5, 0.0, 0.0)
     assert all(type(x) is float for x in out.p)
@@ -168,7 +195,9 @@ def test_layout_is_open_ended_but_validated():
     assert reason_of(Kind.TASK_LAYOUT, pack(raw(Kind.TASK_LAYOUT, bad={"x": math.nan}))) == "non_finite"
     assert reason_of(Kind.TASK_LAYOUT, pack(raw(Kind.TASK_LAYOUT, bad=b"bytes"))) == "type"
     assert reason_of(Kind.TASK_LAYOUT, pack({**raw(Kind.TASK_LAYOUT), 1: 2})) == "type"
-    assert decode("task_layout", encode("task_layout", seq=0, rest=np.array([[0.3, 0.15]]))).content["rest"] == [[0.3, 0.15]]
+    assert decode("task_layout", encode("task_layout", seq=0, rest=np.array([[0.3, 0.15]]))).content["rest"] == [
+        [0.3, 0.15]
+    ]
 
 
 # ---------------------------------------------------------------------------
@@ -210,11 +239,20 @@ def test_every_reason_rejects_every_kind(kind):
         "shape": [pack(raw(kind, **{SHAPE[kind][0]: SHAPE[kind][1]}))],
         "missing": [pack(raw(kind, t=...)), pack(raw(kind, seq=...))],
         "non_finite": [pack(raw(kind, t=math.nan)), pack(raw(kind, t=math.inf)), pack(raw(kind, t=-math.inf))],
-        "magnitude": [pack(raw(kind, t=-1.0)), pack(raw(kind, t=1e12)),
-                      pack(raw(kind, **{MAGNITUDE[kind][0]: MAGNITUDE[kind][1]}))],
+        "magnitude": [
+            pack(raw(kind, t=-1.0)),
+            pack(raw(kind, t=1e12)),
+            pack(raw(kind, **{MAGNITUDE[kind][0]: MAGNITUDE[kind][1]})),
+        ],
         "oversize": [pack(raw(kind, pad="x" * REGISTRY[kind].max_bytes))],
-        "version": [pack(raw(kind, v=2)), pack(raw(kind, v=0)), pack(raw(kind, v=...)), pack(raw(kind, v="1")),
-                    pack(raw(kind, v=True)), pack(raw(kind, v=1.0))],
+        "version": [
+            pack(raw(kind, v=2)),
+            pack(raw(kind, v=0)),
+            pack(raw(kind, v=...)),
+            pack(raw(kind, v="1")),
+            pack(raw(kind, v=True)),
+            pack(raw(kind, v=1.0)),
+        ],
         "not_msgpack": [b"", b"\xc1", pack(ok)[:-1], pack(ok) + b"\x00", b"\xa3\xff\xfe\xfd", b"\x81\x91\x01\x02"],
         "not_map": [pack([1, 2]), pack(1), pack("v"), pack(None), pack(b"\x01")],
     }
@@ -234,8 +272,15 @@ def test_oversize_is_judged_before_parsing():
 def _bad_values(ft: c.FieldType) -> list[tuple[Any, str]]:
     """Values that break ``ft``, with the reason each must produce."""
     if isinstance(ft, c.Float):
-        return [("1.0", "type"), (True, "type"), (None, "type"), (math.nan, "non_finite"), (math.inf, "non_finite"),
-                (ft.hi * 2 + 1, "magnitude"), (ft.lo - 1e9, "magnitude")]
+        return [
+            ("1.0", "type"),
+            (True, "type"),
+            (None, "type"),
+            (math.nan, "non_finite"),
+            (math.inf, "non_finite"),
+            (ft.hi * 2 + 1, "magnitude"),
+            (ft.lo - 1e9, "magnitude"),
+        ]
     if isinstance(ft, c.Int):
         out = [(1.0, "type"), (True, "type"), ("1", "type"), (ft.lo - 1, "magnitude")]
         return out + ([(ft.hi + 1, "magnitude")] if ft.hi < c.UINT64_MAX else [])  # 2^64 is not msgpack
@@ -248,19 +293,32 @@ def _bad_values(ft: c.FieldType) -> list[tuple[Any, str]]:
     if isinstance(ft, c.Text):
         return [(1, "type"), ("x" * (ft.max_len + 1), "shape")]
     if isinstance(ft, c.Vec):
-        return [("abc", "type"), ({"x": 1}, "type"), ([0.0] * (ft.n - 1), "shape"), ([0.0] * (ft.n + 1), "shape"),
-                ([0.0] * (ft.n - 1) + ["x"], "type"), ([math.nan] + [0.0] * (ft.n - 1), "non_finite"),
-                ([0.0] * (ft.n - 1) + [-math.inf], "non_finite"), ([ft.limit * 1.01] + [0.0] * (ft.n - 1), "magnitude")]
+        return [
+            ("abc", "type"),
+            ({"x": 1}, "type"),
+            ([0.0] * (ft.n - 1), "shape"),
+            ([0.0] * (ft.n + 1), "shape"),
+            ([0.0] * (ft.n - 1) + ["x"], "type"),
+            ([math.nan] + [0.0] * (ft.n - 1), "non_finite"),
+            ([0.0] * (ft.n - 1) + [-math.inf], "non_finite"),
+            ([ft.limit * 1.01] + [0.0] * (ft.n - 1), "magnitude"),
+        ]
     if isinstance(ft, c.Struct):
         return [([], "type"), ("x", "type")]
     if isinstance(ft, c.MapOf):
-        return [([], "type"), ({"k": "not-a-valid-value" if not isinstance(ft.value, c.Choice) else "Z"},
-                               "type" if not isinstance(ft.value, c.Choice) else "value")]
+        return [
+            ([], "type"),
+            (
+                {"k": "not-a-valid-value" if not isinstance(ft.value, c.Choice) else "Z"},
+                "type" if not isinstance(ft.value, c.Choice) else "value",
+            ),
+        ]
     raise AssertionError(ft)
 
 
 def _field_cases(kind: Kind):
     """(wire map, expected reason, label) for every field of every kind, nested too."""
+
     def walk(fields, get_parent, label):
         for f in fields:
             for bad, reason in _bad_values(f.type):
@@ -279,6 +337,7 @@ def _field_cases(kind: Kind):
                 yield d, None, f"{label}{f.name} absent (optional)"
             if isinstance(f.type, c.Struct):
                 yield from walk(f.type.fields, lambda d, g=get_parent, n=f.name: g(d)[n], f"{label}{f.name}.")
+
     yield from walk(REGISTRY[kind].fields, lambda d: d, "")
 
 
@@ -308,8 +367,7 @@ def test_encode_refuses_what_decode_would():
         encode("tracker_hand", seq=0, p=[0, 0, 0], v=2)
     assert ei.value.reason == "version"
     with pytest.raises(WireError) as ei:
-        encode("agent_state", **VALID[Kind.AGENT_STATE] | {"rejected": {f"k{i:04d}" * 60: 1 for i in range(64)}},
-               seq=0)
+        encode("agent_state", **VALID[Kind.AGENT_STATE] | {"rejected": {f"k{i:04d}" * 60: 1 for i in range(64)}}, seq=0)
     assert ei.value.reason == "oversize" or ei.value.reason == "shape"
     with pytest.raises(ValueError):
         encode("alive", seq=0)  # liveliness has no payload
@@ -319,10 +377,16 @@ def test_encode_refuses_what_decode_would():
 # Fuzz: nothing but WireError ever escapes decode.
 
 msgpack_values = st.recursive(
-    st.none() | st.booleans() | st.integers(-2**63, 2**64 - 1) | st.floats() | st.text(max_size=20)
+    st.none()
+    | st.booleans()
+    | st.integers(-(2**63), 2**64 - 1)
+    | st.floats()
+    | st.text(max_size=20)
     | st.binary(max_size=20),
-    lambda inner: st.lists(inner, max_size=5)
-    | st.dictionaries(st.text(max_size=8) | st.integers(-2**63, 2**64 - 1), inner, max_size=5),
+    lambda inner: (
+        st.lists(inner, max_size=5)
+        | st.dictionaries(st.text(max_size=8) | st.integers(-(2**63), 2**64 - 1), inner, max_size=5)
+    ),
     max_leaves=30,
 )
 
@@ -444,6 +508,7 @@ class FakeSample:
 
 def test_inbox_callback_skips_delete_and_rejects():
     from zenoh import SampleKind
+
     got = []
     cb = Inbox().callback("tracker_hand", lambda key, msg: got.append((key, msg.seq)))
     cb(FakeSample(SampleKind.PUT, encode("tracker_hand", seq=4, p=[0, 0, 0])))
@@ -456,12 +521,14 @@ def test_inbox_callback_counts_a_raising_receiver_as_an_error_not_a_rejection(ca
     """A handler that raises on accepted input is a bug: counted per key in ``errors``,
     logged with its traceback at most once a second, never raised into Zenoh's thread."""
     from zenoh import SampleKind
+
     clock = FakeClock()
     inbox = Inbox(clock=clock)
     caplog.set_level(logging.WARNING, logger="papac_net.wire")
 
     def broken(key, msg):
         raise TypeError("'UnsetType' object is not subscriptable")
+
     cb = inbox.callback("tracker_hand", broken)
     good = encode("tracker_hand", seq=0, p=[0, 0, 0])
     for _ in range(50):
@@ -556,4 +623,5 @@ def test_docs_embed_the_generated_tables():
     assert m is not None, "docs/keys.md lacks the generated block markers"
     assert m.group(1) == c.markdown_keys(), (
         "docs/keys.md is stale: replace the generated block with "
-        "`python -c 'from papac_net.wire.contract import markdown_keys; print(markdown_keys())'`")
+        "`python -c 'from papac_net.wire.contract import markdown_keys; print(markdown_keys())'`"
+    )

@@ -14,13 +14,14 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import pytest
 import zenoh
-
 from netutil import endpoint, free_tcp_port, wait_for
+
 from papac_net.wire import codec
 from papac_net.wire import contract as c
 from papac_net.wire import session as ws
@@ -83,12 +84,14 @@ def test_overrides_replace_endpoints_and_self_connect_is_dropped():
 
 
 def _cli(args: list[str]) -> subprocess.CompletedProcess[str]:
-    code = ("import argparse, sys\n"
-            "from papac_net.wire.session import add_zenoh_args, session_from_args\n"
-            "p = argparse.ArgumentParser(prog='node')\n"
-            "add_zenoh_args(p)\n"
-            "s = session_from_args(p.parse_args(sys.argv[1:]))\n"
-            "print('opened'); s.close()\n")
+    code = (
+        "import argparse, sys\n"
+        "from papac_net.wire.session import add_zenoh_args, session_from_args\n"
+        "p = argparse.ArgumentParser(prog='node')\n"
+        "add_zenoh_args(p)\n"
+        "s = session_from_args(p.parse_args(sys.argv[1:]))\n"
+        "print('opened'); s.close()\n"
+    )
     return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=20)
 
 
@@ -97,10 +100,12 @@ def test_cli_errors_are_one_line_not_tracebacks(tmp_path, watch):
     bad.write_text("{ mode: 'peer', scouting: { multicast: { enabled: tru } }")
     mc = tmp_path / "mc.json5"
     mc.write_text("{ scouting: { multicast: { enabled: true } } }")
-    for args, needle in ([["--zenoh-config", str(tmp_path / "missing.json5")], "no such file"],
-                         [["--zenoh-config", str(bad)], "cannot parse"],
-                         [["--zenoh-config", str(mc)], "scouting/multicast/enabled"],
-                         [["--connect", "garbage"], "Endpoints must be of the form"]):
+    for args, needle in (
+        [["--zenoh-config", str(tmp_path / "missing.json5")], "no such file"],
+        [["--zenoh-config", str(bad)], "cannot parse"],
+        [["--zenoh-config", str(mc)], "scouting/multicast/enabled"],
+        [["--connect", "garbage"], "Endpoints must be of the form"],
+    ):
         r = _cli(args)
         watch.add_text(f"cli {args}", r.stdout + r.stderr)
         assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
@@ -118,8 +123,18 @@ def test_add_zenoh_args_defaults():
     ws.add_zenoh_args(p)
     a = p.parse_args([])
     assert (a.zenoh_config, a.connect, a.listen, a.table) == (None, None, None, "default")
-    a = p.parse_args(["--connect", "tcp/127.0.0.1:1", "--connect", "tcp/127.0.0.1:2", "--listen",
-                      "tcp/127.0.0.1:3", "--table", "t_2"])
+    a = p.parse_args(
+        [
+            "--connect",
+            "tcp/127.0.0.1:1",
+            "--connect",
+            "tcp/127.0.0.1:2",
+            "--listen",
+            "tcp/127.0.0.1:3",
+            "--table",
+            "t_2",
+        ]
+    )
     assert a.connect == ["tcp/127.0.0.1:1", "tcp/127.0.0.1:2"] and a.listen == ["tcp/127.0.0.1:3"]
 
 
@@ -189,8 +204,9 @@ def test_pubsub_of_a_tracker_sample(sessions):
     key = c.tracker_hand_key(TABLE, "human")
     got: list[tuple[str, dict]] = []
     inbox = Inbox()
-    sub = a.declare_subscriber(c.key_pattern(c.Kind.TRACKER_HAND, TABLE), inbox.callback("tracker_hand",
-                                                                                      lambda k, m: got.append((k, m))))
+    sub = a.declare_subscriber(
+        c.key_pattern(c.Kind.TRACKER_HAND, TABLE), inbox.callback("tracker_hand", lambda k, m: got.append((k, m)))
+    )
     pub = b.declare_publisher(key)
     out = Outbox("tracker_hand", pub.put)
     assert _publish_until(lambda: out.send(p=[0.1, 0.2, 0.3], vel=[0, 0, 0]), lambda: got)
@@ -210,6 +226,7 @@ def test_queryable_round_trip_of_the_layout(sessions):
 
     def reply(query: zenoh.Query) -> None:
         query.reply(key, encode("task_layout", seq=next(seq), **layout))
+
     q = a.declare_queryable(key, reply)
 
     def ask() -> dict | None:
@@ -217,6 +234,7 @@ def test_queryable_round_trip_of_the_layout(sessions):
             if r.ok is not None:
                 return decode("task_layout", r.ok.payload)
         return None
+
     msg = wait_for(ask, 5, 0.1)
     assert msg is not None and msg.content["table"] == layout["table"] and msg.content["targets"] == layout["targets"]
     q.undeclare()
@@ -225,13 +243,17 @@ def test_queryable_round_trip_of_the_layout(sessions):
 def test_liveliness_token_appears_and_disappears(sessions):
     a, b = _pair(sessions)
     events: list[tuple[str, str]] = []
-    sub = a.liveliness().declare_subscriber(c.key_pattern(c.Kind.ALIVE, TABLE),
-                                            lambda s: events.append((str(s.kind), str(s.key_expr))), history=True)
+    sub = a.liveliness().declare_subscriber(
+        c.key_pattern(c.Kind.ALIVE, TABLE), lambda s: events.append((str(s.kind), str(s.key_expr))), history=True
+    )
     key = c.alive_key(TABLE, "agent", "papac")
     token = b.liveliness().declare_token(key)
     assert wait_for(lambda: ("SampleKind.PUT", key) in events, 3)
-    replies = [str(r.ok.key_expr) for r in a.liveliness().get(c.key_pattern(c.Kind.ALIVE, TABLE), timeout=1.0)
-               if r.ok is not None]
+    replies = [
+        str(r.ok.key_expr)
+        for r in a.liveliness().get(c.key_pattern(c.Kind.ALIVE, TABLE), timeout=1.0)
+        if r.ok is not None
+    ]
     assert replies == [key]
     token.undeclare()
     assert wait_for(lambda: ("SampleKind.DELETE", key) in events, 3)
@@ -247,7 +269,9 @@ CHILD_HEADER = """
 
 
 def _token_child(ep: str, key: str, publish_key: str | None = None) -> str:
-    return CHILD_HEADER + f"""
+    return (
+        CHILD_HEADER
+        + f"""
     s = open_session(connect=[{ep!r}])
     tok = s.liveliness().declare_token({key!r})
     print('ready', flush=True)
@@ -259,12 +283,14 @@ def _token_child(ep: str, key: str, publish_key: str | None = None) -> str:
             out.send(p=[0.1, 0.2, 0.3], vel=[0.0, 0.0, 0.0], src_seq=-1)
             time.sleep(0.01)
     """
+    )
 
 
 def _watch_liveliness(sess: zenoh.Session, pattern: str):
     events: list[tuple[float, str, str]] = []
     sub = sess.liveliness().declare_subscriber(
-        pattern, lambda s: events.append((time.monotonic(), str(s.kind), str(s.key_expr))), history=True)
+        pattern, lambda s: events.append((time.monotonic(), str(s.kind), str(s.key_expr))), history=True
+    )
     return sub, events
 
 
@@ -317,14 +343,17 @@ def test_subprocess_publisher(sessions, children):
     got: list[dict] = []
     inbox = Inbox()
     sub = task.declare_subscriber(key, inbox.callback("tracker_hand", lambda k, m: got.append(m)))
-    ch = children(CHILD_HEADER + f"""
+    ch = children(
+        CHILD_HEADER
+        + f"""
     s = open_session(connect=[{endpoint(port)!r}])
     out = Outbox('tracker_hand', s.declare_publisher({key!r}).put)
     print('ready', flush=True)
     for i in range(100000):
         out.send(p=[0.01 * (i % 100), 0.4, 0.02])
         time.sleep(0.005)
-    """)
+    """
+    )
     ch.expect("ready", 10)
     assert wait_for(lambda: len(got) >= 50, 5), f"only {len(got)} samples"
     seqs = [m.seq for m in got]
@@ -396,12 +425,12 @@ def test_agent_sigkilled_and_restarted_is_seen_again(sessions, children):
         n = len(got)
         ch = children(_token_child(endpoint(port), alive, setpoint))
         ch.expect("ready", 10)
-        assert wait_for(lambda: len(got) > n + 5, 5), f"life {life}: no setpoints"
+        assert wait_for(lambda n=n: len(got) > n + 5, 5), f"life {life}: no setpoints"
         put_at = _last(events, "SampleKind.PUT", alive)
         assert put_at is not None and (life == 0 or put_at > killed_at), f"life {life}: no token"
         killed_at = time.monotonic()
         ch.kill(signal.SIGKILL)
-        assert wait_for(lambda: (_last(events, "SampleKind.DELETE", alive) or 0) > killed_at, 3)
+        assert wait_for(lambda k=killed_at: (_last(events, "SampleKind.DELETE", alive) or 0) > k, 3)
         ch.close()
     assert got[-1].seq < got[0].seq + 10_000  # each life starts its seq again; receivers accept that
     sub.undeclare()
@@ -410,7 +439,9 @@ def test_agent_sigkilled_and_restarted_is_seen_again(sessions, children):
 
 def test_listener_sigkilled_and_restarted(sessions, children):
     port = free_tcp_port()
-    listener_code = CHILD_HEADER + f"""
+    listener_code = (
+        CHILD_HEADER
+        + f"""
     from papac_net.wire.codec import Inbox
     s = open_session(listen=[{endpoint(port)!r}], connect=[])
     inbox = Inbox()
@@ -419,6 +450,7 @@ def test_listener_sigkilled_and_restarted(sessions, children):
     print('ready', flush=True)
     sys.stdin.readline()
     """
+    )
     first = children(listener_code)
     first.expect("ready", 10)
     b = sessions(connect=[endpoint(port)])
@@ -445,6 +477,7 @@ def test_listener_sigkilled_and_restarted(sessions, children):
         while not second.lines.empty():
             heard.append(second.lines.get())
         return any(line.startswith("got") for line in heard)
+
     assert _publish_until(lambda: out.send(p=[0, 0, 0]), second_heard, 5), "restarted listener never heard b"
     print(f"\nrestarted listener heard b {time.monotonic() - t0:.2f} s after it was up")
     sub.undeclare()
@@ -454,7 +487,9 @@ def test_a_process_exiting_with_sessions_and_callbacks_open_does_not_hang(watch)
     # zenoh-python keeps a non-daemon thread for Python callbacks; without the exit
     # hook in session.py this child never exits.
     port = free_tcp_port()
-    code = CHILD_HEADER + f"""
+    code = (
+        CHILD_HEADER
+        + f"""
     a = open_session(listen=[{endpoint(port)!r}], connect=[])
     b = open_session(connect=[{endpoint(port)!r}])
     sub = a.declare_subscriber('papac/x/**', lambda s: None)
@@ -462,6 +497,7 @@ def test_a_process_exiting_with_sessions_and_callbacks_open_does_not_hang(watch)
     time.sleep(0.2)
     print('exiting', flush=True)
     """
+    )
     t0 = time.monotonic()
     r = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=10)
     watch.add_text("exiting child", r.stdout + r.stderr)
@@ -480,8 +516,12 @@ def test_non_loopback_endpoints_are_warned_about(caplog):
 
 def test_codec_module_does_not_import_zenoh(watch):
     # Pure users (tests, tools) should not pay for, or depend on, zenoh.
-    r = subprocess.run([sys.executable, "-c", "import sys, papac_net.wire, papac_net.wire.codec; "
-                        "print('zenoh' in sys.modules)"], capture_output=True, text=True, timeout=20)
+    r = subprocess.run(
+        [sys.executable, "-c", "import sys, papac_net.wire, papac_net.wire.codec; print('zenoh' in sys.modules)"],
+        capture_output=True,
+        text=True,
+        timeout=20,
+    )
     watch.add_text("import check", r.stdout + r.stderr)
     assert r.stdout.strip() == "False", r.stderr
     assert codec.log.name == "papac_net.wire"

@@ -18,7 +18,8 @@ import math
 import platform
 import sys
 import time
-from typing import Any, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -37,8 +38,7 @@ def percentile(values: Iterable[float], q: float) -> float:
 
 def _summary_us(ns: Sequence[int]) -> dict[str, float]:
     """Median, p99 and max (microseconds) of durations in nanoseconds."""
-    return {"median_us": percentile(ns, 50) / 1000.0, "p99_us": percentile(ns, 99) / 1000.0,
-            "max_us": max(ns) / 1000.0}
+    return {"median_us": percentile(ns, 50) / 1000.0, "p99_us": percentile(ns, 99) / 1000.0, "max_us": max(ns) / 1000.0}
 
 
 # --------------------------------------------------------------------- the whole loop
@@ -54,8 +54,11 @@ def bench_loop(seconds: float = 30.0, driver: str = "sim-arm") -> dict[str, obje
 
     with tempfile.TemporaryDirectory(prefix="papac-bench-loop-") as tmp:
         run = Path(tmp)
-        demo = subprocess.Popen([sys.executable, "-m", "papac_net.cli", "demo", "--driver", driver, "--trials",
-                                 "1000", "--out", str(run)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        demo = subprocess.Popen(
+            [sys.executable, "-m", "papac_net.cli", "demo", "--driver", driver, "--trials", "1000", "--out", str(run)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         try:
             deadline = time.monotonic() + 60
             while not (run / "pids.json").exists() and time.monotonic() < deadline:
@@ -66,11 +69,31 @@ def bench_loop(seconds: float = 30.0, driver: str = "sim-arm") -> dict[str, obje
             demo.wait(60)
         stats = json.loads((run / "bridge-stats.json").read_text())
     core = measure_step_cost()
-    return {"bench": "loop", "driver": driver, "seconds": seconds, **{k: stats[k] for k in (
-        "periods", "rate_hz", "period_p50_ms", "period_p99_ms", "period_max_ms", "jitter_p99_ms",
-        "lateness_p99_ms", "missed_share", "loop_work_p50_us", "loop_work_p99_us",
-        "setpoint_to_command_p50_ms", "setpoint_to_command_p99_ms", "tracking_error_p99_m")},
-        "core_step": core, "goal": {"jitter_p99_ms": 0.25, "missed_share": 0.001}}
+    return {
+        "bench": "loop",
+        "driver": driver,
+        "seconds": seconds,
+        **{
+            k: stats[k]
+            for k in (
+                "periods",
+                "rate_hz",
+                "period_p50_ms",
+                "period_p99_ms",
+                "period_max_ms",
+                "jitter_p99_ms",
+                "lateness_p99_ms",
+                "missed_share",
+                "loop_work_p50_us",
+                "loop_work_p99_us",
+                "setpoint_to_command_p50_ms",
+                "setpoint_to_command_p99_ms",
+                "tracking_error_p99_m",
+            )
+        },
+        "core_step": core,
+        "goal": {"jitter_p99_ms": 0.25, "missed_share": 0.001},
+    }
 
 
 # --------------------------------------------------------------------- the bridge core
@@ -171,12 +194,16 @@ def measure_smoother_cost(n: int = 20000, dt: float = 0.001) -> dict[str, dict[s
 def _print_smoother_cost() -> None:
     import ruckig
 
-    print(f"ruckig {getattr(ruckig, '__version__', '?')}, Python {platform.python_version()}, "
-          f"{platform.processor() or platform.machine()}")
+    print(
+        f"ruckig {getattr(ruckig, '__version__', '?')}, Python {platform.python_version()}, "
+        f"{platform.processor() or platform.machine()}"
+    )
     cost = measure_smoother_cost()
     states = cost.pop("periods_per_state")
     for name, row in cost.items():
-        print(f"{name:9s} median {row['median_us']:7.2f} us   p99 {row['p99_us']:7.2f} us   max {row['max_us']:8.2f} us")
+        print(
+            f"{name:9s} median {row['median_us']:7.2f} us   p99 {row['p99_us']:7.2f} us   max {row['max_us']:8.2f} us"
+        )
     print("periods per monitor state:", {k: int(v) for k, v in states.items()})
 
 
@@ -209,8 +236,11 @@ def sim_arm_cost(repeats: int = 3) -> None:
             arm.actual()
             lap.append(time.perf_counter_ns() - t0)
         samples.extend(lap)
-    us = np.array(samples[len(setpoints):]) / 1e3
-    print(f"command()+actual(): n={us.size}  median {np.median(us):.1f} us  p99 {np.percentile(us, 99):.1f} us  max {us.max():.1f} us")
+    us = np.array(samples[len(setpoints) :]) / 1e3
+    print(
+        f"command()+actual(): n={us.size}  median {np.median(us):.1f} us  "
+        f"p99 {np.percentile(us, 99):.1f} us  max {us.max():.1f} us"
+    )
 
 
 def sim_arm_reach() -> None:
@@ -241,7 +271,10 @@ def sim_arm_tracking() -> None:
 
     tour = [REST_A, (-0.05, 0.62, 0.08), (-0.6, 0.5, 0.02), (0.6, 0.7524, 0.02)]
     straight = [REST_A, (-0.6, 0.418, 0.02)]
-    cases = [("tour via the far side, legs 1.5/1.5/2.4 s", tour, [1.5, 1.5, 2.4]), ("straight rest -> disc in 1 s", straight, [1.0])]
+    cases = [
+        ("tour via the far side, legs 1.5/1.5/2.4 s", tour, [1.5, 1.5, 2.4]),
+        ("straight rest -> disc in 1 s", straight, [1.0]),
+    ]
     for side in ("A", "B"):
         for period in (0.001, 0.004):
             for label, points, legs in cases:
@@ -255,14 +288,22 @@ def sim_arm_tracking() -> None:
                         errors.append(math.dist(arm.actual(), p))
                         tilt = max(tilt, math.degrees(math.acos(min(1.0, -arm.tool_axis()[2]))))
                 mm = np.array(errors) * 1e3
-                print(f"side {side} {period * 1e3:.0f} ms {label:42s} p50 {np.median(mm):7.2f}  p99 {np.percentile(mm, 99):7.2f}  max {mm.max():7.2f} mm  tilt <= {tilt:.2f} deg")
+                print(
+                    f"side {side} {period * 1e3:.0f} ms {label:42s} p50 {np.median(mm):7.2f}  "
+                    f"p99 {np.percentile(mm, 99):7.2f}  max {mm.max():7.2f} mm  tilt <= {tilt:.2f} deg"
+                )
 
 
 def main(argv: Sequence[str]) -> None:
     """Run the measurement ``argv[0]`` names (default ``core``) and print its figures."""
     what = argv[0] if argv else "core"
-    {"core": lambda: print(json.dumps(measure_step_cost())), "smoother": _print_smoother_cost,
-     "sim-arm": sim_arm_cost, "reach": sim_arm_reach, "track": sim_arm_tracking}[what]()
+    {
+        "core": lambda: print(json.dumps(measure_step_cost())),
+        "smoother": _print_smoother_cost,
+        "sim-arm": sim_arm_cost,
+        "reach": sim_arm_reach,
+        "track": sim_arm_tracking,
+    }[what]()
 
 
 if __name__ == "__main__":

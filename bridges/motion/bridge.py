@@ -34,8 +34,9 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 from bridges.motion.limits import MotionLimits
 from bridges.motion.separation import HumanVelocityFilter, SeparationConfig, SeparationMonitor, SsmState
@@ -57,11 +58,11 @@ _WALL_EPS = 1e-6
 class Mode(enum.StrEnum):
     """What the bridge is doing with the hand this period (the ``bridge/<id>/state`` mode)."""
 
-    TRACKING = "tracking"                 # following the setpoint at full speed
-    SLOWED = "slowed"                     # following it with the velocity limit scaled by SSM
-    PROTECTIVE_STOP = "protective_stop"   # SSM: braking at the braking limits, or held at rest
-    WATCHDOG_STOP = "watchdog_stop"       # the bridge's own guards: no fresh setpoint, or the
-                                          # commanded motion would leave the workspace
+    TRACKING = "tracking"  # following the setpoint at full speed
+    SLOWED = "slowed"  # following it with the velocity limit scaled by SSM
+    PROTECTIVE_STOP = "protective_stop"  # SSM: braking at the braking limits, or held at rest
+    WATCHDOG_STOP = "watchdog_stop"  # the bridge's own guards: no fresh setpoint, or the
+    # commanded motion would leave the workspace
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,34 +72,60 @@ class BridgeConfig:
     # >= 10 Hz: the smoother's period is at most 0.1 s.
     rate_hz: float = param(1000.0, "Hz", "driver", ">= 10", "control rate; one step() per period")
     setpoint_timeout_s: float = param(
-        0.1, "s", "design", "positive",
-        "watchdog: no setpoint accepted for longer than this -> brake to rest and hold")
+        0.1, "s", "design", "positive", "watchdog: no setpoint accepted for longer than this -> brake to rest and hold"
+    )
     workspace_min: tuple[float, float, float] = param(
-        (-0.9, -0.1, 0.0), "m", "table geometry", "< workspace_max",
-        "lower corner of the box setpoints must lie in (table x +-0.825, y 0..0.836, z from the top)", axes="xyz")
+        (-0.9, -0.1, 0.0),
+        "m",
+        "table geometry",
+        "< workspace_max",
+        "lower corner of the box setpoints must lie in (table x +-0.825, y 0..0.836, z from the top)",
+        axes="xyz",
+    )
     workspace_max: tuple[float, float, float] = param(
-        (0.9, 0.95, 0.3), "m", "table geometry", "any", "upper corner of that box", axes="xyz")
+        (0.9, 0.95, 0.3), "m", "table geometry", "any", "upper corner of that box", axes="xyz"
+    )
     jump_slack_m: float = param(
-        0.02, "m", "design", "nonneg",
-        "a setpoint farther (per axis) than max_velocity * elapsed + this from the last accepted one is a jump")
+        0.02,
+        "m",
+        "design",
+        "nonneg",
+        "a setpoint farther (per axis) than max_velocity * elapsed + this from the last accepted one is a jump",
+    )
     rebase_after_s: float = param(
-        0.2, "s", "design", "positive",
-        "a far stream that stays self-consistent this long replaces the old one (counted as a rebase)")
+        0.2,
+        "s",
+        "design",
+        "positive",
+        "a far stream that stays self-consistent this long replaces the old one (counted as a rebase)",
+    )
     tracker_timeout_s: float = param(
-        0.5, "s", "design", "positive",
-        "a human sample older than this is unusable: the monitor sees no human (and stops)")
+        0.5,
+        "s",
+        "design",
+        "positive",
+        "a human sample older than this is unusable: the monitor sees no human (and stops)",
+    )
     tracker_latency_s: float = param(
-        0.02, "s", "measured, deployment", "nonneg",
-        "capture-to-arrival latency of human samples, added to each sample's age since arrival")
+        0.02,
+        "s",
+        "measured, deployment",
+        "nonneg",
+        "capture-to-arrival latency of human samples, added to each sample's age since arrival",
+    )
     human_margin_m: float = param(
-        3.0, "m", "design", "positive",
-        "human samples are accepted within the workspace grown by this on every side")
+        3.0, "m", "design", "positive", "human samples are accepted within the workspace grown by this on every side"
+    )
     held_lag_m: float = param(
-        0.05, "m", "design", "positive",
-        "while SLOWED, held is reported once the command lags the setpoint by more than this")
+        0.05,
+        "m",
+        "design",
+        "positive",
+        "while SLOWED, held is reported once the command lags the setpoint by more than this",
+    )
     require_human: bool = param(
-        True, "", "deployment", "any",
-        "false: solo mode, track without SSM until a human sample first arrives")
+        True, "", "deployment", "any", "false: solo mode, track without SSM until a human sample first arrives"
+    )
 
     def __post_init__(self) -> None:
         check_params(self)
@@ -147,11 +174,15 @@ class BridgeCore:
     ValueError for inconsistent arguments; nothing after construction raises.
     """
 
-    def __init__(self, limits: MotionLimits, ssm: SeparationConfig, cfg: BridgeConfig, start_p: Sequence[float]) -> None:
+    def __init__(
+        self, limits: MotionLimits, ssm: SeparationConfig, cfg: BridgeConfig, start_p: Sequence[float]
+    ) -> None:
         dt = cfg.dt
         if abs(ssm.loop_period_s - dt) > 1e-9 * dt:
-            raise ValueError(f"SeparationConfig.loop_period_s ({ssm.loop_period_s!r} s) must equal "
-                             f"1 / BridgeConfig.rate_hz ({dt!r} s)")
+            raise ValueError(
+                f"SeparationConfig.loop_period_s ({ssm.loop_period_s!r} s) must equal "
+                f"1 / BridgeConfig.rate_hz ({dt!r} s)"
+            )
         p0 = as_vec3(start_p)
         if p0 is None or not is_finite3(p0):
             raise ValueError(f"start_p must be 3 finite numbers (m), got {start_p!r}")
@@ -184,11 +215,27 @@ class BridgeCore:
         self._was_ssm_stop = True
         self._was_watchdog = True
         self._was_wall = False
-        self._counters: dict[str, int] = {name: 0 for name in (
-            "periods", "setpoints_accepted", "rejected_malformed", "rejected_non_finite", "rejected_workspace",
-            "rejected_jump", "rebases", "human_accepted", "human_rejected_malformed", "human_rejected_non_finite",
-            "human_rejected_box", "protective_stops", "watchdog_stops", "workspace_brakes", "step_errors",
-            *(f"periods_{m.value}" for m in Mode))}
+        self._counters: dict[str, int] = {
+            name: 0
+            for name in (
+                "periods",
+                "setpoints_accepted",
+                "rejected_malformed",
+                "rejected_non_finite",
+                "rejected_workspace",
+                "rejected_jump",
+                "rebases",
+                "human_accepted",
+                "human_rejected_malformed",
+                "human_rejected_non_finite",
+                "human_rejected_box",
+                "protective_stops",
+                "watchdog_stops",
+                "workspace_brakes",
+                "step_errors",
+                *(f"periods_{m.value}" for m in Mode),
+            )
+        }
         self._min_sep = math.inf
         self._min_margin = math.inf
         self._last_error: str | None = None
@@ -266,7 +313,7 @@ class BridgeCore:
         self._smoother.reset(p0)
         self._sp_p, self._sp_v, self._sp_t = None, (0.0, 0.0, 0.0), -math.inf
         self._cand = None
-        self._was_watchdog, self._was_wall = True, False   # waiting for the first setpoint is not an event
+        self._was_watchdog, self._was_wall = True, False  # waiting for the first setpoint is not an event
         z = (0.0, 0.0, 0.0)
         self._last = Command(p0, z, z, Mode.WATCHDOG_STOP, 0.0, math.inf, math.inf, True, "reset")
 
@@ -330,9 +377,11 @@ class BridgeCore:
         elapsed = max(t - ref_t, 0.0)
         slack = self._cfg.jump_slack_m
         vmax = self._vmax
-        return (abs(p[0] - ref_p[0]) > vmax[0] * elapsed + slack
-                or abs(p[1] - ref_p[1]) > vmax[1] * elapsed + slack
-                or abs(p[2] - ref_p[2]) > vmax[2] * elapsed + slack)
+        return (
+            abs(p[0] - ref_p[0]) > vmax[0] * elapsed + slack
+            or abs(p[1] - ref_p[1]) > vmax[1] * elapsed + slack
+            or abs(p[2] - ref_p[2]) > vmax[2] * elapsed + slack
+        )
 
     def _offer_setpoint(self, now: float, p: Any, v: Any) -> bool:
         p3, v3 = as_vec3(p), as_vec3(v)
@@ -464,9 +513,13 @@ class BridgeCore:
                 mode = Mode.PROTECTIVE_STOP
             else:
                 mode = Mode.WATCHDOG_STOP
-                why = ("no setpoint yet" if self._sp_p is None else
-                       f"no fresh setpoint for {sp_age:.3f} s" if watchdog else
-                       "the stop point would leave the workspace")
+                why = (
+                    "no setpoint yet"
+                    if self._sp_p is None
+                    else f"no fresh setpoint for {sp_age:.3f} s"
+                    if watchdog
+                    else "the stop point would leave the workspace"
+                )
             out = sm.brake()
             return Command(out.p, out.v, out.a, mode, 0.0, sep, s_p, True, why)
         assert self._sp_p is not None  # fresh => a setpoint was accepted (and under -O, step() would catch it)
@@ -484,4 +537,6 @@ class BridgeCore:
         except Exception as exc:  # noqa: BLE001
             self._last_error = f"{self._last_error}; brake: {type(exc).__name__}: {exc}"
             out = self._smoother.state
-        return Command(out.p, out.v, out.a, Mode.WATCHDOG_STOP, 0.0, math.inf, math.inf, True, "internal error: braking")
+        return Command(
+            out.p, out.v, out.a, Mode.WATCHDOG_STOP, 0.0, math.inf, math.inf, True, "internal error: braking"
+        )

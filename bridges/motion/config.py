@@ -24,6 +24,9 @@ class MotionConfig:
 
 def documented() -> tuple[str, MotionConfig]:
     """The ``papac.parameters`` plug-in: the heading and defaults for docs/parameters.md."""
-    return ("Motion bridge (`papac motion-bridge --config FILE`, example: deploy/motion.toml)\n"
-            "The monitor's `separation.loop_period_s` must equal `1 / bridge.rate_hz` (the bridge sets both"
-            " from `--rate`). docs/safety.md explains each term.\n", MotionConfig())
+    return (
+        "Motion bridge (`papac motion-bridge --config FILE`, example: deploy/motion.toml)\n"
+        "The monitor's `separation.loop_period_s` must equal `1 / bridge.rate_hz` (the bridge sets both"
+        " from `--rate`). docs/safety.md explains each term.\n",
+        MotionConfig(),
+    )

@@ -39,19 +39,32 @@ class MotionLimits:
     (ConfigError, a ValueError, names the field and the axis)."""
 
     max_velocity: Vec3 = param(
-        (2.0, 2.0, 1.2), "m/s", "design", "positive", "normal velocity limit per axis (scaled by v_scale)", axes="xyz")
+        (2.0, 2.0, 1.2), "m/s", "design", "positive", "normal velocity limit per axis (scaled by v_scale)", axes="xyz"
+    )
     max_acceleration: Vec3 = param(
-        (15.0, 15.0, 10.0), "m/s^2", "design", "positive", "normal acceleration limit per axis", axes="xyz")
+        (15.0, 15.0, 10.0), "m/s^2", "design", "positive", "normal acceleration limit per axis", axes="xyz"
+    )
     max_jerk: Vec3 = param(
-        (300.0, 300.0, 200.0), "m/s^3", "design", "positive", "normal jerk limit per axis", axes="xyz")
+        (300.0, 300.0, 200.0), "m/s^3", "design", "positive", "normal jerk limit per axis", axes="xyz"
+    )
     # Braking limits are never below the normal ones: a stop has to be able to begin from
     # any state normal motion reaches.
     brake_acceleration: Vec3 = param(
-        (25.0, 25.0, 18.0), "m/s^2", "arm stopping data", "positive & >= max_acceleration",
-        "deceleration limit of protective stops and speed shedding", axes="xyz")
+        (25.0, 25.0, 18.0),
+        "m/s^2",
+        "arm stopping data",
+        "positive & >= max_acceleration",
+        "deceleration limit of protective stops and speed shedding",
+        axes="xyz",
+    )
     brake_jerk: Vec3 = param(
-        (600.0, 600.0, 400.0), "m/s^3", "arm stopping data", "positive & >= max_jerk",
-        "jerk limit of protective stops and speed shedding", axes="xyz")
+        (600.0, 600.0, 400.0),
+        "m/s^3",
+        "arm stopping data",
+        "positive & >= max_jerk",
+        "jerk limit of protective stops and speed shedding",
+        axes="xyz",
+    )
 
     def __post_init__(self) -> None:
         check_params(self)

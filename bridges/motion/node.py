@@ -20,28 +20,28 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import gc
-from array import array
 import json
 import math
 import os
 import sys
 import threading
 import time
+from array import array
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
-
-from papac_net.config import load_toml
-from papac_net.nodes.node import Node, setup_logging
-from papac_net.task import load_task_config
-from papac_net.task.view import TaskView
-from papac_net.wire import contract as c
-from papac_net.wire.session import add_zenoh_args
+from typing import Any
 
 from bridges.motion.bench import percentile
 from bridges.motion.bridge import BridgeCore, Command, Mode
 from bridges.motion.drivers.avatar import AvatarDriver
 from bridges.motion.drivers.base import Driver
 from bridges.motion.vec import Vec3
+from papac_net.config import load_toml
+from papac_net.nodes.node import Node, setup_logging
+from papac_net.task import load_task_config
+from papac_net.task.view import TaskView
+from papac_net.wire import contract as c
+from papac_net.wire.session import add_zenoh_args
 
 SPIN_S = 0.0003  # wake this long before a deadline and spin: sleep overshoots ~0.1 ms
 STATE_PERIOD_S = 0.02
@@ -67,6 +67,7 @@ def make_driver(name: str, side: str, start: tuple[float, float, float], period:
     if name == "avatar":
         return AvatarDriver(start, period)
     from bridges.motion.drivers.sim_arm import SimArm
+
     return SimArm(side=side, period_s=period, start=start)
 
 
@@ -82,7 +83,7 @@ class Pacer:
         self.period = period
         self.deadline = time.monotonic()
         self.misses = 0
-        self.periods = array("d")   # s between the starts of consecutive periods; compact: 1 kHz for a whole session
+        self.periods = array("d")  # s between the starts of consecutive periods; compact: 1 kHz for a whole session
         self.lateness = array("d")  # s from each deadline to the period's start
         self._last_start: float | None = None
 
@@ -118,9 +119,19 @@ class MotionLoop:
     the node's loop calls :meth:`tick` once per period.
     """
 
-    def __init__(self, me: str, core: BridgeCore, driver: Driver, side: str, new_driver: Callable[[str], Driver],
-                 view: TaskView, outboxes: tuple[Any, Any, Any], publish_status: Callable[[float], None],
-                 actual_every: int, log: Any) -> None:
+    def __init__(
+        self,
+        me: str,
+        core: BridgeCore,
+        driver: Driver,
+        side: str,
+        new_driver: Callable[[str], Driver],
+        view: TaskView,
+        outboxes: tuple[Any, Any, Any],
+        publish_status: Callable[[float], None],
+        actual_every: int,
+        log: Any,
+    ) -> None:
         self.me, self.core, self.driver, self.side = me, core, driver, side
         self._new_driver = new_driver
         self.view = view
@@ -129,13 +140,15 @@ class MotionLoop:
         self.actual_every = actual_every
         self.log = log
         self.lock = threading.Lock()
-        self.arrival: dict[str, float | None] = {"new": None}  # arrival (s) of an accepted setpoint no command has used yet
+        self.arrival: dict[str, float | None] = {
+            "new": None
+        }  # arrival (s) of an accepted setpoint no command has used yet
         self.relocate_to: str | None = None  # the side being relocated to, while braking to rest
         self.relocations = 0
         self.n = 0
         self.next_state = 0.0
-        self.tracking = array("d")    # m, |command - actual| each period
-        self.step_cost = array("d")   # s of loop work each period
+        self.tracking = array("d")  # m, |command - actual| each period
+        self.step_cost = array("d")  # s of loop work each period
         self.sp_latency = array("d")  # s, setpoint arrival -> the command computed from it, published
 
     @property
@@ -166,8 +179,11 @@ class MotionLoop:
         the new driver's measured hand: the command stream restarts from rest there
         (v = a = 0 on both sides of the relocation).
         """
-        if (self.relocate_to is None or cmd.mode != Mode.WATCHDOG_STOP
-                or max(abs(x) for x in (*cmd.v, *cmd.a)) >= REST_EPS):
+        if (
+            self.relocate_to is None
+            or cmd.mode != Mode.WATCHDOG_STOP
+            or max(abs(x) for x in (*cmd.v, *cmd.a)) >= REST_EPS
+        ):
             return False
         self.side, self.relocate_to = self.relocate_to, None
         self.driver.stop()
@@ -206,20 +222,27 @@ class MotionLoop:
     def _publish_state(self, now: float, cmd: Command) -> None:
         sep = cmd.separation_m if math.isfinite(cmd.separation_m) else 1000.0
         ko = self.driver.keep_out
-        self.state_out.send(mode=str(cmd.mode), separation_m=min(sep, 1000.0),
-                            s_p_m=min(cmd.s_p_m, 1000.0), v_scale=cmd.v_scale,
-                            counters=self.counters(), held=cmd.held,
-                            keep_out=None if ko is None else
-                            {"centre": [ko.cx, ko.cy], "radius": ko.radius, "tail": [ko.ux, ko.uy]})
+        self.state_out.send(
+            mode=str(cmd.mode),
+            separation_m=min(sep, 1000.0),
+            s_p_m=min(cmd.s_p_m, 1000.0),
+            v_scale=cmd.v_scale,
+            counters=self.counters(),
+            held=cmd.held,
+            keep_out=None if ko is None else {"centre": [ko.cx, ko.cy], "radius": ko.radius, "tail": [ko.ux, ko.uy]},
+        )
         self.publish_status(now)
 
     def stats(self, pacer: Pacer, rate: float) -> dict[str, Any]:
         """Timing and tracking figures of the session (ms, us, m); percentiles by numpy."""
         n, period, periods, misses = self.n, 1.0 / rate, pacer.periods, pacer.misses
         return {
-            "periods": n, "rate_hz": rate, "missed_deadlines": misses,
+            "periods": n,
+            "rate_hz": rate,
+            "missed_deadlines": misses,
             "missed_share": misses / n if n else math.nan,
-            "period_p50_ms": percentile(periods, 50) * 1e3, "period_p99_ms": percentile(periods, 99) * 1e3,
+            "period_p50_ms": percentile(periods, 50) * 1e3,
+            "period_p99_ms": percentile(periods, 99) * 1e3,
             "period_max_ms": max(periods) * 1e3 if periods else math.nan,
             "jitter_p99_ms": percentile([abs(p - period) for p in periods], 99) * 1e3,
             "lateness_p99_ms": percentile(pacer.lateness, 99) * 1e3,
@@ -229,7 +252,8 @@ class MotionLoop:
             "setpoint_to_command_p99_ms": percentile(self.sp_latency, 99) * 1e3,
             "tracking_error_p99_m": percentile(self.tracking, 99),
             "tracking_error_max_m": max(self.tracking, default=math.nan),
-            "counters": self.counters(), "min_separation_m": self.core.stats["min_separation_m"],
+            "counters": self.counters(),
+            "min_separation_m": self.core.stats["min_separation_m"],
         }
 
 
@@ -239,8 +263,11 @@ def run(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
     cfg = load_toml(MotionConfig, args.config)
     if args.rate is not None:  # the monitor's loop period is the bridge's
-        cfg = dataclasses.replace(cfg, bridge=dataclasses.replace(cfg.bridge, rate_hz=args.rate),
-                                  separation=dataclasses.replace(cfg.separation, loop_period_s=1.0 / args.rate))
+        cfg = dataclasses.replace(
+            cfg,
+            bridge=dataclasses.replace(cfg.bridge, rate_hz=args.rate),
+            separation=dataclasses.replace(cfg.separation, loop_period_s=1.0 / args.rate),
+        )
     rate = cfg.bridge.rate_hz
     period = 1.0 / rate
     layout = load_task_config(args.layout).layout
@@ -258,11 +285,14 @@ def run(args: argparse.Namespace) -> int:
     core = BridgeCore(cfg.limits, cfg.separation, cfg.bridge, rest_start(side))
     driver = new_driver(side)
     driver.start()
-    outboxes = (node.outbox(c.Kind.BRIDGE_COMMAND, c.bridge_command_key(table, me)),
-                node.outbox(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me)),
-                node.outbox(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me)))
-    loop = MotionLoop(me, core, driver, side, new_driver, view, outboxes, node.publish_status,
-                      args.actual_every, node.log)
+    outboxes = (
+        node.outbox(c.Kind.BRIDGE_COMMAND, c.bridge_command_key(table, me)),
+        node.outbox(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me)),
+        node.outbox(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me)),
+    )
+    loop = MotionLoop(
+        me, core, driver, side, new_driver, view, outboxes, node.publish_status, args.actual_every, node.log
+    )
     lock, arrival = loop.lock, loop.arrival
 
     # The subscribers only hand the decoded messages over, under the loop's lock.

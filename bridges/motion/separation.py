@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 from bridges.motion.limits import MotionLimits
 from bridges.motion.stopping import speed_for_budget
@@ -55,25 +55,51 @@ class SsmState(enum.Enum):
 class SeparationConfig:
     """Parameters of the separation monitor; validated on construction (ConfigError, a ValueError, names the field)."""
 
-    loop_period_s: float = param(0.001, "s", "bridge", "positive", "control period; the monitor is stepped once per period")
+    loop_period_s: float = param(
+        0.001, "s", "bridge", "positive", "control period; the monitor is stepped once per period"
+    )
     system_reaction_time_s: float = param(
-        0.05, "s", "measured, deployment", "nonneg",
-        "reaction of everything after the monitor's decision: driver, bus, arm controller")
+        0.05,
+        "s",
+        "measured, deployment",
+        "nonneg",
+        "reaction of everything after the monitor's decision: driver, bus, arm controller",
+    )
     intrusion_distance_m: float = param(
-        0.10, "m", "ISO 13855 / tracker", "nonneg", "C: how far the hand reaches beyond its tracked point (fingers)")
-    human_uncertainty_m: float = param(0.02, "m", "tracker accuracy (optical/VR trackers: ~1 cm)", "nonneg", "Z_d: human hand position uncertainty")
+        0.10, "m", "ISO 13855 / tracker", "nonneg", "C: how far the hand reaches beyond its tracked point (fingers)"
+    )
+    human_uncertainty_m: float = param(
+        0.02, "m", "tracker accuracy (optical/VR trackers: ~1 cm)", "nonneg", "Z_d: human hand position uncertainty"
+    )
     robot_uncertainty_m: float = param(
-        0.02, "m", "driver tracking error (sim arm p99 0.2 mm; real arms: calibration)", "nonneg", "Z_r: commanded vs actual tool point, plus calibration")
+        0.02,
+        "m",
+        "driver tracking error (sim arm p99 0.2 mm; real arms: calibration)",
+        "nonneg",
+        "Z_r: commanded vs actual tool point, plus calibration",
+    )
     assumed_human_speed_mps: float = param(
-        ISO13855_HAND_SPEED, "m/s", "ISO 13855", f">= {ISO13855_WALKING_SPEED}",
-        "v_h when the tracker's velocity is stale or unknown; ISO 13855 allows no less")
-    stale_after_s: float = param(0.1, "s", "design", "positive & <= max_tracker_age_s",
-                                 "tracker age beyond which its velocity is not trusted")
+        ISO13855_HAND_SPEED,
+        "m/s",
+        "ISO 13855",
+        f">= {ISO13855_WALKING_SPEED}",
+        "v_h when the tracker's velocity is stale or unknown; ISO 13855 allows no less",
+    )
+    stale_after_s: float = param(
+        0.1, "s", "design", "positive & <= max_tracker_age_s", "tracker age beyond which its velocity is not trusted"
+    )
     max_tracker_age_s: float = param(0.5, "s", "design", "positive", "tracker age beyond which the monitor stops")
     slow_band_m: float = param(0.15, "m", "design", "positive", "width of the slowed band above S_p")
     slow_hysteresis_m: float = param(
-        0.05, "m", "design", "nonneg", "SLOWED ends only at separation >= S_p + band + this")
-    resume_margin_m: float = param(0.03, "m", "design: small, or a hand stopped near a still human never resumes", "nonneg", "resume needs separation >= S_p + this")
+        0.05, "m", "design", "nonneg", "SLOWED ends only at separation >= S_p + band + this"
+    )
+    resume_margin_m: float = param(
+        0.03,
+        "m",
+        "design: small, or a hand stopped near a still human never resumes",
+        "nonneg",
+        "resume needs separation >= S_p + this",
+    )
     resume_hold_s: float = param(0.3, "s", "design", "nonneg", "... held without interruption this long")
 
     def __post_init__(self) -> None:
@@ -100,8 +126,9 @@ class SsmDecision:
     reason: str
 
 
-def protective_separation(v_h: float, v_r: float, t_r: float, t_s: float, b_s: float,
-                          c: float, z_d: float, z_r: float) -> float:
+def protective_separation(
+    v_h: float, v_r: float, t_r: float, t_s: float, b_s: float, c: float, z_d: float, z_r: float
+) -> float:
     """S_p = v_h (T_r + T_s) + v_r T_r + B_s + C + Z_d + Z_r, in metres (speeds m/s, times s)."""
     return v_h * (t_r + t_s) + v_r * t_r + b_s + c + z_d + z_r
 
@@ -244,9 +271,16 @@ class SeparationMonitor:
         """Largest u >= 0 with R(u) = u T_r + v_h T(u) + B(u) <= budget, at the weakest braking limits."""
         return speed_for_budget(budget, v_h, t_r, self._brake_a, self._brake_j)
 
-    def step(self, robot_p: Sequence[float], robot_v: Sequence[float], human_p: Sequence[float] | None,
-             human_v: Sequence[float] | None, tracker_age_s: float, stop_time_s: float,
-             stop_distance_m: float) -> SsmDecision:
+    def step(
+        self,
+        robot_p: Sequence[float],
+        robot_v: Sequence[float],
+        human_p: Sequence[float] | None,
+        human_v: Sequence[float] | None,
+        tracker_age_s: float,
+        stop_time_s: float,
+        stop_distance_m: float,
+    ) -> SsmDecision:
         """Decide one period.
 
         ``robot_p`` (m), ``robot_v`` (m/s): commanded hand state.  ``human_p`` (m): the
@@ -286,8 +320,9 @@ class SeparationMonitor:
         else:
             v_h = math.sqrt(h_v[0] ** 2 + h_v[1] ** 2 + h_v[2] ** 2)
         t_r = self.reaction_time(age)
-        s_p = protective_separation(v_h, v_r, t_r, t_s, b_s, c.intrusion_distance_m,
-                                    c.human_uncertainty_m, c.robot_uncertainty_m)
+        s_p = protective_separation(
+            v_h, v_r, t_r, t_s, b_s, c.intrusion_distance_m, c.human_uncertainty_m, c.robot_uncertainty_m
+        )
         margin = sep - s_p
 
         def decide(state: SsmState, v_scale: float, reason: str) -> SsmDecision:
@@ -311,7 +346,9 @@ class SeparationMonitor:
         # speed regulates itself to the band's edge.
         slow_until = c.slow_band_m + (c.slow_hysteresis_m if self._state is SsmState.SLOWED else 0.0)
         if margin < slow_until:
-            return decide(SsmState.SLOWED, self.slowed_scale(sep, margin, v_h, t_r), "separation within the slowed band")
+            return decide(
+                SsmState.SLOWED, self.slowed_scale(sep, margin, v_h, t_r), "separation within the slowed band"
+            )
         return decide(SsmState.TRACKING, 1.0, "clear")
 
     def _stop(self, reason: str) -> SsmDecision:

@@ -46,8 +46,9 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 from ruckig import ControlInterface, InputParameter, OutputParameter, Ruckig, Synchronization, Trajectory
 
@@ -67,7 +68,6 @@ _REL_TOL = 1e-9
 # SHED aims this far under the new limit so that, once it arrives, the hand-over test
 # passes with room to spare rather than by rounding.
 _SHED_MARGIN = 1e-6
-
 
 
 class MotionState(NamedTuple):
@@ -105,7 +105,9 @@ class StopEstimate:
     exact: bool
 
 
-def _fallback_brake_axis(p: float, v: float, a: float, amax: float, jmax: float, dt: float) -> tuple[float, float, float]:
+def _fallback_brake_axis(
+    p: float, v: float, a: float, amax: float, jmax: float, dt: float
+) -> tuple[float, float, float]:
     """One period of a jerk-limited stop of one axis, independent of ruckig.
 
     Follows the deceleration curve a*(v) = -sign(v) min(amax, sqrt(2 jmax |v|)), on which
@@ -118,7 +120,7 @@ def _fallback_brake_axis(p: float, v: float, a: float, amax: float, jmax: float,
         return p + 0.5 * v * dt, 0.0, 0.0
     a_des = -math.copysign(min(amax, math.sqrt(2.0 * jmax * abs(v))), v)
     j = max(-jmax, min(jmax, (a_des - a) / dt))
-    p_new = p + v * dt + a * dt * dt / 2.0 + j * dt ** 3 / 6.0
+    p_new = p + v * dt + a * dt * dt / 2.0 + j * dt**3 / 6.0
     v_new = v + a * dt + j * dt * dt / 2.0
     return p_new, v_new, a + j * dt
 
@@ -200,8 +202,10 @@ class Smoother:
             if abs(a3[i]) > lim.brake_acceleration[i] * (1.0 + _REL_TOL):
                 raise ValueError(f"a[{axis}] = {a3[i]!r} exceeds brake_acceleration {lim.brake_acceleration[i]!r}")
             if abs(v3[i] + a3[i] * abs(a3[i]) / (2.0 * lim.brake_jerk[i])) > vmax:
-                raise ValueError(f"v[{axis}] = {v3[i]!r} with a[{axis}] = {a3[i]!r} would overshoot max_velocity "
-                                 f"{lim.max_velocity[i]!r} before any brake could hold it")
+                raise ValueError(
+                    f"v[{axis}] = {v3[i]!r} with a[{axis}] = {a3[i]!r} would overshoot max_velocity "
+                    f"{lim.max_velocity[i]!r} before any brake could hold it"
+                )
         self._p, self._v, self._a = p3, v3, a3
         self._write_state(self._inp)
         self._otg.reset()
@@ -243,8 +247,9 @@ class Smoother:
         """Advance one period of a stop to rest at the braking limits (protective/watchdog stop)."""
         return self._velocity_step(ZERO3, SmootherMode.BRAKE)
 
-    def stopping(self, p: Sequence[float] | None = None, v: Sequence[float] | None = None,
-                 a: Sequence[float] | None = None) -> StopEstimate:
+    def stopping(
+        self, p: Sequence[float] | None = None, v: Sequence[float] | None = None, a: Sequence[float] | None = None
+    ) -> StopEstimate:
         """Stop at the braking limits from the current state (or the given one), by ruckig.
 
         An offline ruckig calculation with the same settings ``brake()`` uses (velocity
@@ -439,7 +444,7 @@ class Smoother:
             p0, v0, a0 = self._p[i], self._v[i], self._a[i]
             pn, vn, an = p1[i], v1[i], a1[i]
             j = jmax[i] * slack
-            if not (abs(vn) <= vlim[i] * slack + 1e-9):   # also catches NaN
+            if not (abs(vn) <= vlim[i] * slack + 1e-9):  # also catches NaN
                 return f"ruckig output velocity {vn!r} beyond the limit on axis {i}"
             if not (abs(an) <= max(abs(a0), amax[i]) * slack + 1e-9):
                 return f"ruckig output acceleration {an!r} beyond the limit on axis {i}"
@@ -447,7 +452,9 @@ class Smoother:
                 return f"ruckig output jerk {(an - a0) / dt!r} beyond the limit on axis {i}"
             if not (abs(vn - v0 - 0.5 * dt * (a0 + an)) <= j * dt * dt * 0.25 + 1e-12):
                 return f"ruckig output velocity step inconsistent on axis {i}"
-            if not (abs(pn - p0 - 0.5 * dt * (v0 + vn)) <= j * dt * dt * dt / 12.0 + 1e-9 + 8e-16 * (abs(p0) + abs(pn))):
+            if not (
+                abs(pn - p0 - 0.5 * dt * (v0 + vn)) <= j * dt * dt * dt / 12.0 + 1e-9 + 8e-16 * (abs(p0) + abs(pn))
+            ):
                 return f"ruckig output position step inconsistent on axis {i}"
         return None
 

@@ -59,7 +59,7 @@ def speed_for_budget(budget: float, v_h: float, t_r: float, a: float, j: float) 
     sj = math.sqrt(j)
     w = math.sqrt(u_knee)
     for _ in range(30):
-        f = w ** 3 / sj + t_r * w * w + 2.0 * v_h * w / sj - budget
+        f = w**3 / sj + t_r * w * w + 2.0 * v_h * w / sj - budget
         if f <= 1e-12:
             break
         w -= f / (3.0 * w * w / sj + 2.0 * t_r * w + 2.0 * v_h / sj)

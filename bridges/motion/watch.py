@@ -24,15 +24,18 @@ class CommandWatch:
     """The independent checker on the published command stream of the bridge for ``agent``
     (limits, and separation from ``human``'s tracked hand), in the demo's process."""
 
-    def __init__(self, table: str, config_path: Path | None, port: int, agent: str = "papac",
-                 human: str = "human") -> None:
+    def __init__(
+        self, table: str, config_path: Path | None, port: int, agent: str = "papac", human: str = "human"
+    ) -> None:
         mc = load_toml(MotionConfig, config_path)
         lim, sep = mc.limits, mc.separation
         self.checker = StreamChecker(
-            dt=1.0 / mc.bridge.rate_hz, v_max=lim.max_velocity,
+            dt=1.0 / mc.bridge.rate_hz,
+            v_max=lim.max_velocity,
             a_max=tuple(max(a, b) for a, b in zip(lim.max_acceleration, lim.brake_acceleration)),
             j_max=tuple(max(a, b) for a, b in zip(lim.max_jerk, lim.brake_jerk)),
-            min_separation=sep.intrusion_distance_m + sep.human_uncertainty_m + sep.robot_uncertainty_m)
+            min_separation=sep.intrusion_distance_m + sep.human_uncertainty_m + sep.robot_uncertainty_m,
+        )
         self.lock = threading.Lock()
         self.session = open_session(connect=[f"tcp/127.0.0.1:{port}"], listen=["tcp/127.0.0.1:0"])
 
@@ -51,8 +54,11 @@ class CommandWatch:
                 return
             with self.lock:
                 self.checker.human(m.p)
-        self.subs = [self.session.declare_subscriber(c.bridge_command_key(table, agent), on_cmd),
-                     self.session.declare_subscriber(c.tracker_hand_key(table, human), on_human)]
+
+        self.subs = [
+            self.session.declare_subscriber(c.bridge_command_key(table, agent), on_cmd),
+            self.session.declare_subscriber(c.tracker_hand_key(table, human), on_human),
+        ]
 
     def close(self) -> None:
         for s in self.subs:
@@ -60,14 +66,15 @@ class CommandWatch:
         self.session.close()
 
 
-
-def bridge_summary(run_dir: Path, watch: "CommandWatch") -> dict[str, object]:
+def bridge_summary(run_dir: Path, watch: CommandWatch) -> dict[str, object]:
     """The motion-bridge figures of the JSON summary."""
     ck = watch.checker
     out: dict[str, object] = {
         "min_separation_m": ck.min_separation_seen if math.isfinite(ck.min_separation_seen) else None,
-        "limit_violations": ck.limit_violations, "separation_violations": ck.separation_violations,
-        "commands_checked": ck.samples, "worst_limit_ratio": {k: round(v, 4) for k, v in ck.worst.items()},
+        "limit_violations": ck.limit_violations,
+        "separation_violations": ck.separation_violations,
+        "commands_checked": ck.samples,
+        "worst_limit_ratio": {k: round(v, 4) for k, v in ck.worst.items()},
     }
     stats_path = run_dir / "bridge-stats.json"
     stats = json.loads(stats_path.read_text()) if stats_path.exists() else {}
@@ -75,6 +82,7 @@ def bridge_summary(run_dir: Path, watch: "CommandWatch") -> dict[str, object]:
     out["protective_stops"] = counters.get("protective_stops")
     out["watchdog_stops"] = counters.get("watchdog_stops")
     out["tracking_error_p99_m"] = stats.get("tracking_error_p99_m")
-    out["bridge_loop"] = {k: stats.get(k) for k in ("period_p50_ms", "period_p99_ms", "period_max_ms",
-                                                    "jitter_p99_ms", "missed_share")}
+    out["bridge_loop"] = {
+        k: stats.get(k) for k in ("period_p50_ms", "period_p99_ms", "period_max_ms", "jitter_p99_ms", "missed_share")
+    }
     return out

@@ -14,14 +14,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from bridges.tracker.sources.base import TrackerSource, World
 from papac_net.config import load_toml
 from papac_net.model import ModelParams
 from papac_net.nodes.node import Node, setup_logging
 from papac_net.task import load_task_config
 from papac_net.wire import contract as c
 from papac_net.wire.session import add_zenoh_args
-
-from bridges.tracker.sources.base import TrackerSource, World
 
 POLL_PERIOD_S = 0.002  # 500 Hz: fine enough for 120 Hz output, light on a shared CPU
 AGENT_STALE_S = 0.25
@@ -46,10 +45,12 @@ def add_args(p: argparse.ArgumentParser) -> None:
 def make_source(args: argparse.Namespace) -> TrackerSource:
     if args.source == "sim":
         from bridges.tracker.sources.sim import SimHumanSource
+
         params = load_toml(ModelParams, args.params)
         return SimHumanSource(args.actor, params, load_task_config(args.layout).layout, args.seed, args.rate)
     if args.source == "replay":
         from bridges.tracker.sources.replay import ReplaySource
+
         if args.file is None:
             raise SystemExit("error: --source replay needs --file")
         try:
@@ -57,6 +58,7 @@ def make_source(args: argparse.Namespace) -> TrackerSource:
         except (OSError, ValueError) as e:
             raise SystemExit(f"error: {e}") from None
     from bridges.tracker.sources.osc import OscSource
+
     return OscSource(args.osc_host, args.osc_port, actors={args.actor})
 
 

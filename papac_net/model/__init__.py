@@ -10,5 +10,15 @@ from papac_net.model.decision import ALPHA_C
 from papac_net.model.human import SimulatedHuman
 from papac_net.model.params import HandModelParams, ModelParams
 
-__all__ = ["ALPHA_C", "Disc", "Goal", "HandAgent", "HandModelParams", "ModelParams",
-           "Perception", "Seat", "SimulatedHuman", "SubMovement"]
+__all__ = [
+    "ALPHA_C",
+    "Disc",
+    "Goal",
+    "HandAgent",
+    "HandModelParams",
+    "ModelParams",
+    "Perception",
+    "Seat",
+    "SimulatedHuman",
+    "SubMovement",
+]

@@ -229,8 +229,9 @@ class HandAgent:
             if not self._held:  # just picked up: eq 10 is set by this trial's target
                 self._held = True
                 d_p = _hypot(per.target_x - self.rest_x, per.target_y - self.rest_y)
-                self.alpha_p = decision.alpha_pass(d_p, p) if per.coactor_present else (
-                    (p.sigma_p - d_p / p.R_max) * p.delta_p)  # dynamic reach when alone
+                self.alpha_p = (
+                    decision.alpha_pass(d_p, p) if per.coactor_present else ((p.sigma_p - d_p / p.R_max) * p.delta_p)
+                )  # dynamic reach when alone
             if self.releasing:
                 return _REST
             if per.passed_to_me or not per.coactor_present:
@@ -269,14 +270,24 @@ class HandAgent:
             sm = self._current
             if sm is not None:
                 prev = sm.goal
-                sm.achieved = (sm.arrived if prev == _REST else
-                               per.disc == _MINE if prev == _PICKUP else
-                               self.releasing if prev == _PASS else
-                               per.disc == _ABSENT)
+                sm.achieved = (
+                    sm.arrived
+                    if prev == _REST
+                    else per.disc == _MINE
+                    if prev == _PICKUP
+                    else self.releasing
+                    if prev == _PASS
+                    else per.disc == _ABSENT
+                )
                 self._close_submovement()
-            self._current = SubMovement(goal, self.t, abs(wrap(self.phi - theta_g)),
-                                        t_peak=self.t, v_peak=self.v,
-                                        chord=_hypot(gx - self.x, gy - self.y))
+            self._current = SubMovement(
+                goal,
+                self.t,
+                abs(wrap(self.phi - theta_g)),
+                t_peak=self.t,
+                v_peak=self.v,
+                chord=_hypot(gx - self.x, gy - self.y),
+            )
 
     def _close_submovement(self) -> None:
         sm = self._current

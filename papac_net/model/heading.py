@@ -12,7 +12,7 @@ wrapped to (-pi, pi] so a goal just across the +-pi seam attracts the short way 
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from collections.abc import Iterable
 
 from papac_net.model.angles import wrap
 from papac_net.model.params import HeadingParams

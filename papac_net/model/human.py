@@ -33,8 +33,9 @@ class SimulatedHuman(HandAgent):
 
     __slots__ = ("_line", "_delay_steps")
 
-    def __init__(self, params: HandModelParams, dt: float = 0.001, seed: int = 0,
-                 record_submovements: bool = False) -> None:
+    def __init__(
+        self, params: HandModelParams, dt: float = 0.001, seed: int = 0, record_submovements: bool = False
+    ) -> None:
         super().__init__(params, dt=dt, seed=seed, record_submovements=record_submovements)
         self._delay_steps = int(round(params.noise.delay_s / dt))
         self._line: deque[Perception] = deque()

@@ -114,9 +114,11 @@ def _sense(ko: KeepOut, x: float, y: float, gx: float, gy: float) -> float:
     """+1 to go round the centre counter-clockwise from the hand to the sub-goal, -1 clockwise:
     whichever way does not sweep across the tail."""
     ux, uy = ko.ux, ko.uy
+
     def angle(px: float, py: float) -> float:  # bearing about the centre, from the tail, in (-pi, pi]
         ox, oy = px - ko.cx, py - ko.cy
         return _atan2(ux * oy - uy * ox, ux * ox + uy * oy)
+
     a, b = angle(x, y), angle(gx, gy)
     if (a >= 0.0) == (b >= 0.0):
         return 1.0 if b >= a else -1.0  # same side of the tail: straight round

@@ -26,8 +26,16 @@ class HeadingParams:
     c2: float = param(0.4, "1", "Fajen & Warren 2003", "positive", "stiffness floor (turning never stops)")
     k_o: float = param(60.0, "1/s^2", FW, "nonneg", "obstacle repulsion stiffness")
     c3: float = param(4.0, "1/rad", FW, "nonneg", "angular decay of repulsion")
-    c4: float = param(12.0, "1/m", "sign fixed (paper prints exp(+c4 d), a typo); hand-scale value", "nonneg", "distance decay of repulsion, exp(-c4 d)")
-    reset_on_subgoal: bool = param(False, "", "paper: off, to keep trajectories smooth", doc="snap heading to the new goal at sub-goal changes")
+    c4: float = param(
+        12.0,
+        "1/m",
+        "sign fixed (paper prints exp(+c4 d), a typo); hand-scale value",
+        "nonneg",
+        "distance decay of repulsion, exp(-c4 d)",
+    )
+    reset_on_subgoal: bool = param(
+        False, "", "paper: off, to keep trajectories smooth", doc="snap heading to the new goal at sub-goal changes"
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,8 +45,16 @@ class SpeedParams:
     b_v: float = param(40.0, "1/s", CAL, "positive", "damping on speed change")
     k_v: float = param(400.0, "1/s^2", CAL, "positive", "speed stiffness")
     C_v: float = param(2.6, "m/s", CAL, "positive", "speed scale C_v in C_v (1 - exp(-d_g))")
-    obstacle_slowing: bool = param(True, "", "extension from the paper's Discussion", doc="slow down while the co-actor's hand closes in")
-    k_vo: float = param(1.5, "s/m", "extension; chosen so a 1 m/s approach at 0 m stops the hand", "nonneg", "slowing per m/s of closing speed")
+    obstacle_slowing: bool = param(
+        True, "", "extension from the paper's Discussion", doc="slow down while the co-actor's hand closes in"
+    )
+    k_vo: float = param(
+        1.5,
+        "s/m",
+        "extension; chosen so a 1 m/s approach at 0 m stops the hand",
+        "nonneg",
+        "slowing per m/s of closing speed",
+    )
     c_vo: float = param(8.0, "1/m", "extension; slowing fades over ~0.1 m", "nonneg", "distance decay of the slowing")
 
 
@@ -46,8 +62,20 @@ class SpeedParams:
 class KeepOutParams:
     """Going round a keep-out zone the motion bridge reports (an arm's base; keepout.py)."""
 
-    margin: float = param(0.08, "m", "ours: PAPAc's turning lag on a path along the zone's tangent (docs/model.md)", "nonneg", "steer round the zone at its radius plus this")
-    approach_time: float = param(0.15, "s", "ours: about the speed loop's response time (eq 7)", "positive", "speed toward the zone's centre at most (distance to its edge) / this")
+    margin: float = param(
+        0.08,
+        "m",
+        "ours: PAPAc's turning lag on a path along the zone's tangent (docs/model.md)",
+        "nonneg",
+        "steer round the zone at its radius plus this",
+    )
+    approach_time: float = param(
+        0.15,
+        "s",
+        "ours: about the speed loop's response time (eq 7)",
+        "positive",
+        "speed toward the zone's centre at most (distance to its edge) / this",
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,7 +87,9 @@ class DecisionParams:
     the co-actor / pass it).  alpha > 0 therefore favours acting oneself.
     """
 
-    tau_x: float = param(0.05, "s", "ours: eq 8 is in dimensionless time; ~0.15 s to switch", "positive", "time scale of eq 8")
+    tau_x: float = param(
+        0.05, "s", "ours: eq 8 is in dimensionless time; ~0.15 s to switch", "positive", "time scale of eq 8"
+    )
     sigma_s: float = param(1.0, "1", "eq 9", "any", "pick offset, own term")
     delta_s: float = param(10.0, "1", CAL, "positive", "pick gain, own term")
     R_s: float = param(0.7, "m", "human comfortable reach (paper: human-scaled)", "positive", "own reach for picking")
@@ -68,25 +98,61 @@ class DecisionParams:
     R_sc: float = param(0.7, "m", "human comfortable reach", "positive", "co-actor reach")
     sigma_p: float = param(0.895, "1", CAL, "any", "pass offset")
     delta_p: float = param(6.0, "1", CAL, "positive", "pass gain")
-    R_p: float = param(0.7, "m", "human comfortable reach (paper)", "positive", "reach for the pass decision with a co-actor")
-    R_max: float = param(1.2, "m", "dynamic reach (paper's Discussion): maximum reach when alone", "positive", "reach used when no co-actor is present")
-    impatience: float = param(0.2, "1/s", "ours: liveness, breaks the both-wait deadlock", "nonneg", "growth of alpha_s while a free disc waits")
-    noise: float = param(0.0, "1/sqrt(s)", "paper: noise optional; PAPAc runs without", "nonneg", "white-noise intensity on x")
+    R_p: float = param(
+        0.7, "m", "human comfortable reach (paper)", "positive", "reach for the pass decision with a co-actor"
+    )
+    R_max: float = param(
+        1.2,
+        "m",
+        "dynamic reach (paper's Discussion): maximum reach when alone",
+        "positive",
+        "reach used when no co-actor is present",
+    )
+    impatience: float = param(
+        0.2,
+        "1/s",
+        "ours: liveness, breaks the both-wait deadlock",
+        "nonneg",
+        "growth of alpha_s while a free disc waits",
+    )
+    noise: float = param(
+        0.0, "1/sqrt(s)", "paper: noise optional; PAPAc runs without", "nonneg", "white-noise intensity on x"
+    )
 
 
 @dataclass(frozen=True, slots=True)
 class PassParams:
     """Where and how a pass is made (the paper's pass locations and lift release)."""
 
-    centre_A: tuple[float, float] = param((0.33, 0.53), "m", "paper: PAPAc on side A", doc="pass cluster centre when on side A (table frame)")
-    centre_B: tuple[float, float] = param((0.33, 0.14), "m", "paper: PAPAc on side B", doc="pass cluster centre when on side B")
-    spread_median: float = param(0.03, "m", "ours; paper: log-normal variation", "positive", "median radial offset from the cluster centre")
-    spread_sigma: float = param(0.5, "1", "ours; paper: log-normal variation", "positive", "log-normal shape of the radial offset")
-    release_distance: float = param(0.05, "m", "paper: release at a fixed distance", "positive", "lift when this close to the pass location")
-    lift_height: float = param(0.06, "m", "paper: small change along z; twice contact_height", "positive", "hand height while releasing")
+    centre_A: tuple[float, float] = param(
+        (0.33, 0.53), "m", "paper: PAPAc on side A", doc="pass cluster centre when on side A (table frame)"
+    )
+    centre_B: tuple[float, float] = param(
+        (0.33, 0.14), "m", "paper: PAPAc on side B", doc="pass cluster centre when on side B"
+    )
+    spread_median: float = param(
+        0.03, "m", "ours; paper: log-normal variation", "positive", "median radial offset from the cluster centre"
+    )
+    spread_sigma: float = param(
+        0.5, "1", "ours; paper: log-normal variation", "positive", "log-normal shape of the radial offset"
+    )
+    release_distance: float = param(
+        0.05, "m", "paper: release at a fixed distance", "positive", "lift when this close to the pass location"
+    )
+    lift_height: float = param(
+        0.06, "m", "paper: small change along z; twice contact_height", "positive", "hand height while releasing"
+    )
     lift_tau: float = param(0.04, "s", "ours", "positive", "time constant of the hand's z")
-    clearance: float = param(0.1, "m", "ours: twice the contact radius", "positive", "stay lifted until this far from the released disc")
-    held_release_distance: float = param(0.3, "m", "ours: safety monitoring may stop the hand short of the pass location", "positive", "release when the bridge holds the hand this close to the pass location")
+    clearance: float = param(
+        0.1, "m", "ours: twice the contact radius", "positive", "stay lifted until this far from the released disc"
+    )
+    held_release_distance: float = param(
+        0.3,
+        "m",
+        "ours: safety monitoring may stop the hand short of the pass location",
+        "positive",
+        "release when the bridge holds the hand this close to the pass location",
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,8 +160,12 @@ class NoiseParams:
     """Motor noise and perception delay: zero for PAPAc, set for the simulated human."""
 
     delay_s: float = param(0.0, "s", "PAPAc: none", "nonneg", "perception-action delay")
-    heading_noise: float = param(0.0, "rad/s^1.5", "PAPAc: none", "nonneg", "white-noise intensity on the heading acceleration")
-    speed_noise: float = param(0.0, "m/s^1.5", "PAPAc: none", "nonneg", "white-noise intensity on the speed acceleration")
+    heading_noise: float = param(
+        0.0, "rad/s^1.5", "PAPAc: none", "nonneg", "white-noise intensity on the heading acceleration"
+    )
+    speed_noise: float = param(
+        0.0, "m/s^1.5", "PAPAc: none", "nonneg", "white-noise intensity on the speed acceleration"
+    )
     gain_jitter: float = param(0.0, "1", "PAPAc: none", "unit", "per-movement relative jitter of C_v")
 
 
@@ -110,7 +180,13 @@ class HandModelParams:
     noise: NoiseParams = field(default_factory=NoiseParams)
     keep_out: KeepOutParams = field(default_factory=KeepOutParams)
     arrive_distance: float = param(0.01, "m", "ours", "positive", "a sub-movement ends this close to its goal")
-    make_room: float = param(0.0, "m", "ours: the simulated human pulls its resting hand back from a hand closing in; PAPAc: off", "nonneg", "while resting, keep the rest goal at least this far from the co-actor's hand")
+    make_room: float = param(
+        0.0,
+        "m",
+        "ours: the simulated human pulls its resting hand back from a hand closing in; PAPAc: off",
+        "nonneg",
+        "while resting, keep the rest goal at least this far from the co-actor's hand",
+    )
 
 
 def _human_default() -> HandModelParams:

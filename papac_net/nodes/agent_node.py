@@ -60,14 +60,21 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--id", default="papac", help="this agent's id (its actor name in the task)")
     p.add_argument("--actor", default="human", help="the co-actor's tracker id")
     p.add_argument("--rate", type=float, default=120.0, help="setpoint rate (Hz), up to 1000")
-    p.add_argument("--trigger", choices=("rate", "sample"), default="rate",
-                   help="also publish on every co-actor sample (sample) or only at the rate")
+    p.add_argument(
+        "--trigger",
+        choices=("rate", "sample"),
+        default="rate",
+        help="also publish on every co-actor sample (sample) or only at the rate",
+    )
     p.add_argument("--stale", type=float, default=0.25, help="co-actor sample older than this is unknown (s)")
     p.add_argument("--params", type=Path, default=None)
     p.add_argument("--layout", type=Path, default=None)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--bridged", action="store_true",
-                   help="a motion bridge moves the hand: follow its hand/<id>/actual and bridge/<id>/state")
+    p.add_argument(
+        "--bridged",
+        action="store_true",
+        help="a motion bridge moves the hand: follow its hand/<id>/actual and bridge/<id>/state",
+    )
     p.add_argument("--log-dir", type=Path, default=None, help="append sub-movements here (JSON lines)")
     p.add_argument("--udp-echo", type=int, default=None, help="echo UDP on 127.0.0.1:PORT (latency floor)")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -81,7 +88,7 @@ def udp_echo(port: int, stop: threading.Event) -> None:
         while not stop.is_set():
             try:
                 data, addr = s.recvfrom(2048)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             s.sendto(data, addr)
 
@@ -105,7 +112,6 @@ class Inputs:
         self.keep_out: KeepOut | None = None  # the arm's, from bridge/<id>/state
 
 
-
 def keep_out_from_wire(ko: Any) -> KeepOut | None:
     """The zone in a decoded ``bridge/<id>/state`` ``keep_out`` field (None: no zone,
     the field absent).
@@ -126,8 +132,18 @@ class AgentLoop:
     callback calls it too (no thread hop), hence :attr:`lock`.
     """
 
-    def __init__(self, me: str, agent: HandAgent, inp: Inputs, layout: Any, node: Node, stale_s: float,
-                 setpoint: Any, state: Any, actual: Any | None) -> None:
+    def __init__(
+        self,
+        me: str,
+        agent: HandAgent,
+        inp: Inputs,
+        layout: Any,
+        node: Node,
+        stale_s: float,
+        setpoint: Any,
+        state: Any,
+        actual: Any | None,
+    ) -> None:
         self.me, self.agent, self.inp, self.layout = me, agent, inp, layout
         self.log, self.inbox, self.stale_s = node.log, node.inbox, stale_s
         self.setpoint, self.state, self.actual = setpoint, state, actual  # outboxes; actual None when bridged
@@ -192,9 +208,16 @@ class AgentLoop:
             self.actual.send(p=pos, vel=vel)
         if now >= self.next_state:
             self.next_state = now + STATE_PERIOD_S
-            self.state.send(goal=GOAL_NAMES[agent.goal], x_s=agent.x_s, x_p=agent.x_p, alpha_s=agent.alpha_s,
-                            alpha_p=agent.alpha_p, coactor_present=per.coactor_present, coactor_fresh=fresh,
-                            rejected=self.inbox.rejected_counts())
+            self.state.send(
+                goal=GOAL_NAMES[agent.goal],
+                x_s=agent.x_s,
+                x_p=agent.x_p,
+                alpha_s=agent.alpha_s,
+                alpha_p=agent.alpha_p,
+                coactor_present=per.coactor_present,
+                coactor_fresh=fresh,
+                rejected=self.inbox.rejected_counts(),
+            )
 
     def safe_tick(self, periodic: bool = True) -> None:
         """:meth:`tick` now, logging (never raising) whatever goes wrong in one period."""
@@ -247,6 +270,7 @@ def run(args: argparse.Namespace) -> int:
     node.subscribe(c.Kind.TRACKER_HAND, c.tracker_hand_key(table, co_id), on_hand)
     node.watch_liveliness(c.alive_key(table, "tracker", co_id), on_alive)
     if args.bridged:
+
         def on_actual(key: str, msg: Any) -> None:
             p, vel = msg.p, msg.vel
             speed = (vel[0] ** 2 + vel[1] ** 2) ** 0.5 if vel else 0.0
@@ -264,6 +288,7 @@ def run(args: argparse.Namespace) -> int:
                 inp.bridge_mode = msg.mode
                 inp.bridge_held = msg.held is True
                 inp.keep_out = keep_out
+
         node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me), on_actual)
         node.subscribe(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me), on_bridge)
     # Express: a setpoint is sent at once, never held back to fill a batch.

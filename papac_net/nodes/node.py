@@ -8,7 +8,8 @@ import logging
 import signal
 import threading
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import zenoh
 
@@ -20,8 +21,9 @@ log = logging.getLogger("papac.node")
 
 
 def setup_logging(verbose: bool = False) -> None:
-    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s"
+    )
 
 
 class Node:
@@ -60,8 +62,10 @@ class Node:
 
     def watch_liveliness(self, key_expr: str, on_change: Callable[[str, bool], None]) -> None:
         """Call ``on_change(key, alive)`` as tokens matching ``key_expr`` come and go."""
+
         def cb(sample: Any) -> None:
             on_change(str(sample.key_expr), sample.kind != zenoh.SampleKind.DELETE)
+
         self._subs.append(self.session.liveliness().declare_subscriber(key_expr, cb, history=True))
 
     def publish_status(self, now: float) -> None:
@@ -69,8 +73,12 @@ class Node:
         if now < self._next_status:
             return
         self._next_status = now + 1.0
-        self._status.send(accepted=self.inbox.accepted_counts(), rejected=self.inbox.rejected_counts(),
-                          errors=self.inbox.error_counts(), uptime_s=now - self.started)
+        self._status.send(
+            accepted=self.inbox.accepted_counts(),
+            rejected=self.inbox.rejected_counts(),
+            errors=self.inbox.error_counts(),
+            uptime_s=now - self.started,
+        )
 
     def sleep_until(self, t: float) -> None:
         """Sleep until monotonic time ``t`` (or until asked to stop)."""

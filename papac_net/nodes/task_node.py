@@ -69,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
             p = msg.p
             hands[actor] = (p[0], p[1], p[2])
             seen_at[actor] = time.monotonic()
+
         return cb
 
     node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, actors[0]), on_hand(actors[0]))
@@ -78,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
     layout_msg = {"layout": dataclasses.asdict(cfg.layout), "protocol": dataclasses.asdict(cfg.protocol)}
     layout_box = Outbox(c.Kind.TASK_LAYOUT)
     queryable = node.session.declare_queryable(
-        c.task_layout_key(table), lambda q: q.reply(q.key_expr, layout_box.encode(**layout_msg)))
+        c.task_layout_key(table), lambda q: q.reply(q.key_expr, layout_box.encode(**layout_msg))
+    )
 
     args.records.parent.mkdir(parents=True, exist_ok=True)
     records = args.records.open("a", encoding="utf-8")

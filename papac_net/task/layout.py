@@ -21,8 +21,16 @@ D = "DESIGN.md reading of the paper"
 class SideLayout:
     """Where an actor standing on one side rests its hand."""
 
-    rest_centre: tuple[float, float] = param((0.3, 0.15), "m", "paper: 0.15 m from the edge, in front of the shoulder", doc="centre of the resting region")
-    rest_size: tuple[float, float] = param((0.4, 0.2), "m", "paper: 0.4 m x 0.2 m, re-drawn every trial", "positive", doc="extent (x, y) of the resting region")
+    rest_centre: tuple[float, float] = param(
+        (0.3, 0.15), "m", "paper: 0.15 m from the edge, in front of the shoulder", doc="centre of the resting region"
+    )
+    rest_size: tuple[float, float] = param(
+        (0.4, 0.2),
+        "m",
+        "paper: 0.4 m x 0.2 m, re-drawn every trial",
+        "positive",
+        doc="extent (x, y) of the resting region",
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,14 +41,33 @@ class Layout:
     width: float = param(0.836, "m", P, "positive", "table width (y)")
     height: float = param(0.995, "m", P, "positive", "table top above the floor")
     disc_x: float = param(-0.6, "m", D, doc="x where discs appear")
-    disc_y_range: tuple[float, float] = param((0.2787, 0.5573), "m", "paper: middle third of the width", doc="y range discs appear in (uniform)")
+    disc_y_range: tuple[float, float] = param(
+        (0.2787, 0.5573), "m", "paper: middle third of the width", doc="y range discs appear in (uniform)"
+    )
     disc_radius: float = param(0.04, "m", "ours", "positive", "disc radius")
     target_x: float = param(0.6, "m", D, doc="x of the five targets")
-    target_y: tuple[float, ...] = param((0.0836, 0.2508, 0.418, 0.5852, 0.7524), "m", "paper: five evenly spaced", doc="y of each target")
-    target_colours: tuple[str, ...] = param(("red", "yellow", "green", "blue", "purple"), "", "paper: a colour per target (green in the middle)", doc="colour of each target's discs")
-    target_radius: float = param(0.03, "m", "ours", "positive", "disc centre this close to the target completes the trial")
-    contact_radius: float = param(0.05, "m", "ours: hand touches the disc's rim", "positive", "hand this close to the disc centre picks it up")
-    contact_height: float = param(0.03, "m", "ours: 3x the sim arm's worst height error while carrying (9 mm, docs/model.md)", "positive", "a hand above this height touches nothing (and releases a held disc)")
+    target_y: tuple[float, ...] = param(
+        (0.0836, 0.2508, 0.418, 0.5852, 0.7524), "m", "paper: five evenly spaced", doc="y of each target"
+    )
+    target_colours: tuple[str, ...] = param(
+        ("red", "yellow", "green", "blue", "purple"),
+        "",
+        "paper: a colour per target (green in the middle)",
+        doc="colour of each target's discs",
+    )
+    target_radius: float = param(
+        0.03, "m", "ours", "positive", "disc centre this close to the target completes the trial"
+    )
+    contact_radius: float = param(
+        0.05, "m", "ours: hand touches the disc's rim", "positive", "hand this close to the disc centre picks it up"
+    )
+    contact_height: float = param(
+        0.03,
+        "m",
+        "ours: 3x the sim arm's worst height error while carrying (9 mm, docs/model.md)",
+        "positive",
+        "a hand above this height touches nothing (and releases a held disc)",
+    )
     side_A: SideLayout = field(default_factory=SideLayout)
     side_B: SideLayout = field(default_factory=lambda: SideLayout(rest_centre=(0.3, 0.686)))
 
@@ -55,7 +82,9 @@ class Layout:
                 raise ConfigError(f"target_y[{i}]: must lie within [0, width={self.width}], got {y}")
         for name in ("disc_x", "target_x"):
             if abs(getattr(self, name)) > self.length / 2:
-                raise ConfigError(f"{name}: must lie on the table (|x| <= {self.length / 2}), got {getattr(self, name)}")
+                raise ConfigError(
+                    f"{name}: must lie on the table (|x| <= {self.length / 2}), got {getattr(self, name)}"
+                )
 
     def side(self, name: str) -> SideLayout:
         """The layout of side ``"A"`` or ``"B"``."""
@@ -76,10 +105,16 @@ class Protocol:
 
     blocks: int = param(2, "1", "paper: 2 experimental blocks", "positive", "number of blocks")
     trials_per_block: int = param(150, "1", "paper: 150 (30 per target)", "positive", "trials in each block")
-    switch_sides: bool = param(True, "", "paper: sides switch after the first block", doc="swap the actors' sides between blocks")
-    inter_trial_s: float = param(0.3, "s", "ours: the paper gives none", "nonneg", "pause between a completion and the next disc")
+    switch_sides: bool = param(
+        True, "", "paper: sides switch after the first block", doc="swap the actors' sides between blocks"
+    )
+    inter_trial_s: float = param(
+        0.3, "s", "ours: the paper gives none", "nonneg", "pause between a completion and the next disc"
+    )
     block_pause_s: float = param(1.0, "s", "ours", "nonneg", "pause at the start of each block (actors change sides)")
-    max_trial_s: float = param(20.0, "s", "ours: a stuck trial is abandoned, recorded incomplete", "positive", "longest a trial may run")
+    max_trial_s: float = param(
+        20.0, "s", "ours: a stuck trial is abandoned, recorded incomplete", "positive", "longest a trial may run"
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,13 +3,27 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable
 
-CSV_FIELDS = ("trial", "block", "target", "disc_y", "side_of", "first_picker", "picks",
-              "passes", "passers", "completed", "completed_by", "t_start_s", "t_first_pick_s",
-              "t_end_s", "duration_s")
+CSV_FIELDS = (
+    "trial",
+    "block",
+    "target",
+    "disc_y",
+    "side_of",
+    "first_picker",
+    "picks",
+    "passes",
+    "passers",
+    "completed",
+    "completed_by",
+    "t_start_s",
+    "t_first_pick_s",
+    "t_end_s",
+    "duration_s",
+)
 
 
 @dataclass(slots=True)
@@ -39,12 +53,17 @@ class TrialRecord:
     def row(self) -> dict[str, object]:
         """The trial as one flat CSV row."""
         return {
-            "trial": self.trial, "block": self.block, "target": self.target,
+            "trial": self.trial,
+            "block": self.block,
+            "target": self.target,
             "disc_y": round(self.disc_y, 4),
             "side_of": ";".join(f"{a}:{s}" for a, s in sorted(self.sides.items())),
-            "first_picker": self.first_picker or "", "picks": len(self.picks),
-            "passes": len(self.passes), "passers": ";".join(p[1] for p in self.passes),
-            "completed": int(self.completed), "completed_by": self.completed_by or "",
+            "first_picker": self.first_picker or "",
+            "picks": len(self.picks),
+            "passes": len(self.passes),
+            "passers": ";".join(p[1] for p in self.passes),
+            "completed": int(self.completed),
+            "completed_by": self.completed_by or "",
             "t_start_s": round(self.t_start, 4),
             "t_first_pick_s": "" if self.t_first_pick is None else round(self.t_first_pick, 4),
             "t_end_s": "" if self.t_end is None else round(self.t_end, 4),

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 from papac_net.task.layout import Layout, Protocol
 from papac_net.task.record import TrialRecord
@@ -63,8 +63,15 @@ def balanced_targets(n: int, n_targets: int, rng: random.Random) -> list[int]:
 class Task:
     """The authoritative table state for two actors."""
 
-    def __init__(self, layout: Layout, protocol: Protocol, actors: tuple[str, str],
-                 trials: int | None = None, seed: int = 0, path_dt: float = 0.01) -> None:
+    def __init__(
+        self,
+        layout: Layout,
+        protocol: Protocol,
+        actors: tuple[str, str],
+        trials: int | None = None,
+        seed: int = 0,
+        path_dt: float = 0.01,
+    ) -> None:
         if len(actors) != 2 or actors[0] == actors[1]:
             raise ValueError("the task needs two distinct actor names")
         self.layout, self.protocol, self.actors = layout, protocol, actors

@@ -54,11 +54,16 @@ def state_fields(task: Any, hands: dict[str, tuple[float, float, float]]) -> dic
     live = task.phase in ("free", "held")
     rec = task.records[-1] if task.records else None
     return {
-        "trial": task.trial, "block": task.block, "phase": task.phase,
+        "trial": task.trial,
+        "block": task.block,
+        "phase": task.phase,
         "disc": {"p": [task.disc_x, task.disc_y, 0.0], "holder": task.holder, "passed_by": task.passed_by}
-        if live else None,
+        if live
+        else None,
         "target": {"index": rec.target, "p": [task.target_x, task.target_y]} if (live and rec) else None,
-        "sides": dict(task.sides), "trials_completed": task.trials_completed,
-        "trials_total": task.trials_total, "received": bool(task.received),
+        "sides": dict(task.sides),
+        "trials_completed": task.trials_completed,
+        "trials_total": task.trials_total,
+        "received": bool(task.received),
         "hands": {a: list(p) for a, p in hands.items()},
     }

@@ -31,7 +31,8 @@ import math
 import re
 import threading
 import time
-from typing import Annotated, Any, Callable, Literal
+from collections.abc import Callable
+from typing import Annotated, Any, Literal
 
 import msgpack
 import msgspec
@@ -61,11 +62,35 @@ log = logging.getLogger("papac_net.wire")
 
 #: Every reason a :class:`WireError` may carry.  "unknown_field" is raised by encode
 #: only; "internal" is counted by :class:`Inbox` only (a bug, never expected).
-REASONS = ("oversize", "not_msgpack", "not_map", "version", "missing", "type", "shape",
-           "non_finite", "magnitude", "value", "unknown_field", "internal")
+REASONS = (
+    "oversize",
+    "not_msgpack",
+    "not_map",
+    "version",
+    "missing",
+    "type",
+    "shape",
+    "non_finite",
+    "magnitude",
+    "value",
+    "unknown_field",
+    "internal",
+)
 
-__all__ = ["MESSAGE_TYPES", "REASONS", "UNSET", "Guard", "Inbox", "Message", "Outbox", "UnsetType", "WireError",
-           "decode", "encode", "message_type"]
+__all__ = [
+    "MESSAGE_TYPES",
+    "REASONS",
+    "UNSET",
+    "Guard",
+    "Inbox",
+    "Message",
+    "Outbox",
+    "UnsetType",
+    "WireError",
+    "decode",
+    "encode",
+    "message_type",
+]
 
 
 class WireError(ValueError):
@@ -116,8 +141,10 @@ def _annotation(ft: FieldType, name: str) -> Any:
     if isinstance(ft, Struct):
         return _struct_type(name, ft.fields)
     if isinstance(ft, MapOf):
-        return Annotated[dict[_annotation(ft.key, name), _annotation(ft.value, name)],  # type: ignore[misc]
-                         msgspec.Meta(max_length=ft.max_items)]
+        return Annotated[
+            dict[_annotation(ft.key, name), _annotation(ft.value, name)],  # type: ignore[misc]
+            msgspec.Meta(max_length=ft.max_items),
+        ]
     if isinstance(ft, Open):
         return Any
     raise TypeError(f"no wire type for {ft!r}")
@@ -437,8 +464,9 @@ class _Counts:
             self._last_log[k] = now
             suppressed = self._suppressed.pop(k, 0)
         more = f" (+{suppressed} more since last report)" if suppressed else ""
-        self._log.warning("%s on %s: %s%s", what, k, reason if exc_info is None else repr(exc_info), more,
-                          exc_info=exc_info)
+        self._log.warning(
+            "%s on %s: %s%s", what, k, reason if exc_info is None else repr(exc_info), more, exc_info=exc_info
+        )
 
     def copy(self) -> dict[str, dict[str, int]]:
         with self._lock:
@@ -460,8 +488,14 @@ class Inbox:
 
     OTHER_KEYS = _Counts.OTHER_KEYS
 
-    def __init__(self, *, logger: logging.Logger | None = None, clock: Callable[[], float] = time.monotonic,
-                 log_interval_s: float = 1.0, max_keys: int = 64) -> None:
+    def __init__(
+        self,
+        *,
+        logger: logging.Logger | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        log_interval_s: float = 1.0,
+        max_keys: int = 64,
+    ) -> None:
         lg = logger or log
         self._clock = clock
         self._max_keys = max_keys
@@ -492,7 +526,7 @@ class Inbox:
         """:meth:`decode` a zenoh Sample (key taken from ``sample.key_expr``)."""
         return self.decode(kind, str(sample.key_expr), sample.payload)
 
-    def guard(self, kind: Kind | str, key: str) -> "Guard":
+    def guard(self, kind: Kind | str, key: str) -> Guard:
         """A callable bound to one kind and key (checks ``kind`` now, not at first message)."""
         _codec(kind)
         return Guard(self, Kind(kind), key)
@@ -517,6 +551,7 @@ class Inbox:
                     on_message(key, msg)
                 except Exception as e:  # noqa: BLE001 - counted and logged, the loop goes on
                     self.error(key, e)
+
         return cb
 
     def reject(self, kind: Kind | str, key: str, detail: str) -> None:
@@ -577,8 +612,14 @@ class Outbox:
     only encode.  ``clock`` is the wall clock for ``t`` (s).
     """
 
-    def __init__(self, kind: Kind | str, put: Callable[[bytes], object] | None = None, *,
-                 start_seq: int = 0, clock: Callable[[], float] = time.time) -> None:
+    def __init__(
+        self,
+        kind: Kind | str,
+        put: Callable[[bytes], object] | None = None,
+        *,
+        start_seq: int = 0,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
         _codec(kind)
         self.kind, self._put, self._clock = Kind(kind), put, clock
         self._seq = start_seq

@@ -20,7 +20,6 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Union
 
 SCHEMA_VERSION = 1
 ROOT = "papac"
@@ -120,15 +119,15 @@ class Vec:
 class Struct:
     """A nested map with known fields."""
 
-    fields: tuple["Field", ...]
+    fields: tuple[Field, ...]
 
 
 @dataclass(frozen=True)
 class MapOf:
     """A map from ``key`` strings to ``value`` with at most ``max_items`` entries."""
 
-    key: Union[Ident, Text]
-    value: "FieldType"
+    key: Ident | Text
+    value: FieldType
     max_items: int
 
 
@@ -140,7 +139,7 @@ class Open:
     max_depth: int = 8
 
 
-FieldType = Union[Float, Int, Bool, Choice, Ident, Text, Vec, Struct, MapOf, Open]
+FieldType = Float | Int | Bool | Choice | Ident | Text | Vec | Struct | MapOf | Open
 
 
 @dataclass(frozen=True)
@@ -227,137 +226,230 @@ class KeySpec:
         return self.style != "liveliness"
 
 
-_DISC = Struct((
-    Field("p", _pos(), "disc centre [x, y, z]"),
-    Field("holder", Ident(), "actor holding it, nil when free", nullable=True),
-    Field("passed_by", Ident(), "actor who released it in a pass, nil otherwise", nullable=True),
-))
-_TARGET = Struct((
-    Field("index", Int(0, N_TARGETS - 1), f"target number 0..{N_TARGETS - 1}"),
-    Field("p", _pos(2), "target centre [x, y]"),
-))
+_DISC = Struct(
+    (
+        Field("p", _pos(), "disc centre [x, y, z]"),
+        Field("holder", Ident(), "actor holding it, nil when free", nullable=True),
+        Field("passed_by", Ident(), "actor who released it in a pass, nil otherwise", nullable=True),
+    )
+)
+_TARGET = Struct(
+    (
+        Field("index", Int(0, N_TARGETS - 1), f"target number 0..{N_TARGETS - 1}"),
+        Field("p", _pos(2), "target centre [x, y]"),
+    )
+)
 
-REGISTRY: dict[Kind, KeySpec] = {s.kind: s for s in (
-    KeySpec(
-        Kind.TRACKER_HAND, "papac/<table>/tracker/<actor>/hand", "pub/sub", "tracker bridge",
-        "tracker's rate (sim 120 Hz; up to 1 kHz)",
-        "One hand sample of one actor, as measured.",
-        (Field("p", _pos(), "hand position [x, y, z]"),
-         Field("vel", VEL, "hand velocity [vx, vy, vz], if the tracker estimates it", required=False)),
-    ),
-    KeySpec(
-        Kind.TASK_STATE, "papac/<table>/task/state", "pub/sub", "task node",
-        "60 Hz and on every change",
-        "The authoritative task state.  disc and target are nil while no disc is on the table.",
-        (Field("trial", Int(-1, INT32_MAX), "current (or last) trial index, 0-based; -1 before the first"),
-         Field("block", Int(-1, INT32_MAX), "current block index, 0-based; -1 before the first"),
-         Field("phase", Choice(("idle", "free", "held", "done")), "task phase"),
-         Field("disc", _DISC, "the disc", nullable=True),
-         Field("target", _TARGET, "the current trial's target", nullable=True),
-         Field("sides", MapOf(Ident(), Choice(SIDES), 16), "side each actor stands on"),
-         Field("trials_completed", Int(0, INT32_MAX), "trials finished so far"),
-         Field("trials_total", Int(0, INT32_MAX), "trials in the session"),
-         Field("received", Bool(), "the holder got the disc by a pass (it carries it, never passes back)",
-               required=False),
-         Field("hands", MapOf(Ident(), _pos(), 16),
-               "each actor's hand as the task last saw it [x, y, z]; a restarted agent re-anchors here",
-               required=False)),
-        max_bytes=LARGE_MAX_BYTES,
-    ),
-    KeySpec(
-        Kind.TASK_LAYOUT, "papac/<table>/task/layout", "queryable", "task node",
-        "on query",
-        "The table layout (table size, targets, disc spawn region, rest centres, pass "
-        "cluster centres, ...).  Open-ended: any entries beyond the header, validated "
-        "generically (string keys, finite numbers, bounded depth).",
-        max_bytes=LARGE_MAX_BYTES, open_fields=True,
-    ),
-    KeySpec(
-        Kind.TASK_EVENTS, "papac/<table>/task/events", "pub/sub", "task node",
-        "on event",
-        "Something happened on the table.",
-        (Field("kind", Choice(("block_start", "trial_start", "pick", "pass", "complete", "abandon",
-                               "session_end")), "what happened"),
-         Field("trial", Int(-1, INT32_MAX), "trial index it happened in"),
-         Field("actor", Ident(), "actor involved, nil if none", nullable=True),
-         Field("p", _pos(), "where (disc centre [x, y, z]), if it has a place", required=False)),
-    ),
-    KeySpec(
-        Kind.AGENT_SETPOINT, "papac/<table>/agent/<id>/setpoint", "pub/sub", "agent node",
-        "120 Hz default, up to 1 kHz",
-        "Where the agent wants its hand now.",
-        (Field("p", _pos(), "hand position setpoint [x, y, z]"),
-         Field("vel", VEL, "hand velocity setpoint [vx, vy, vz]"),
-         Field("src_seq", Int(-1, UINT64_MAX),
-               "seq of the tracker_hand sample it was computed from, -1 if none (latency benchmark)")),
-    ),
-    KeySpec(
-        Kind.AGENT_STATE, "papac/<table>/agent/<id>/state", "pub/sub", "agent node",
-        "~30 Hz",
-        "The agent's decision variables, for monitoring and logs.",
-        (Field("goal", Choice(("rest", "pickup", "target", "pass")), "current goal"),
-         Field("x_s", SCALAR, "pick decision state (eq 8): < 0 pick the disc up, > 0 leave it"),
-         Field("x_p", SCALAR, "pass decision state (eq 8): < 0 carry it alone, > 0 pass it"),
-         Field("alpha_s", SCALAR, "pick control parameter driving x_s (eq 9)"),
-         Field("alpha_p", SCALAR, "pass control parameter driving x_p (eq 10)"),
-         Field("coactor_present", Bool(), "the co-actor's tracker liveliness token is up"),
-         Field("coactor_fresh", Bool(), "a co-actor hand sample arrived recently (arrival clock)"),
-         Field("rejected", MapOf(Text(256), COUNT, 64), "rejected payloads so far, per key")),
-        max_bytes=LARGE_MAX_BYTES,
-    ),
-    KeySpec(
-        Kind.HAND_ACTUAL, "papac/<table>/hand/<id>/actual", "pub/sub",
-        "whatever moves the agent's hand (sim, motion bridge)", "the mover's rate",
-        "The actual position of the agent's hand.",
-        (Field("p", _pos(), "hand position [x, y, z]"),
-         Field("vel", VEL, "hand velocity [vx, vy, vz], if known", required=False)),
-    ),
-    KeySpec(
-        Kind.BRIDGE_STATE, "papac/<table>/bridge/<id>/state", "pub/sub", "motion bridge",
-        "the bridge's rate (added by the motion bridge)",
-        "Safety state of the motion bridge.",
-        (Field("mode", Choice(("tracking", "slowed", "protective_stop", "watchdog_stop")), "bridge mode"),
-         Field("separation_m", Float(0.0, 1000.0, "m"), "current human-robot separation"),
-         Field("s_p_m", Float(0.0, 1000.0, "m"), "protective separation distance required now"),
-         Field("v_scale", Float(0.0, 1.0), "speed scaling applied, 0..1"),
-         Field("counters", MapOf(Text(64), COUNT, 64), "event counters (stops, rejections, ...)"),
-         Field("held", Bool(), "the bridge is holding the hand back from the setpoint (stopped, or slowed "
-               "and lagging); the agent re-anchors to the actual hand", required=False),
-         Field("keep_out", Struct((
-             Field("centre", _pos(2), "[x, y] of the disc's centre (the arm's base axis)"),
-             Field("radius", Float(0.001, 2.0, "m"), "the disc's radius"),
-             Field("tail", Vec(2, 1.0, ""), "unit [x, y] from the centre toward the arm's edge: no passing that side"),
-         )), "where the arm's tool point cannot go near its own base, for the agent to steer round "
-             "(papac_net/model/keepout.py); absent for a driver with no body (the avatar)", required=False)),
-        max_bytes=LARGE_MAX_BYTES,
-    ),
-    KeySpec(
-        Kind.BRIDGE_COMMAND, "papac/<table>/bridge/<id>/command", "pub/sub", "motion bridge",
-        "the bridge's control rate (added by the motion bridge)",
-        "The smoothed, limited command the bridge sends to the arm.",
-        (Field("p", _pos(), "commanded position [x, y, z]"),
-         Field("vel", VEL, "commanded velocity [vx, vy, vz]"),
-         Field("acc", ACC, "commanded acceleration [ax, ay, az]")),
-    ),
-    KeySpec(
-        Kind.NODE_STATUS, "papac/<table>/status/<role>/<id>", "pub/sub", "every node, for itself",
-        "1 Hz",
-        "Health of one node: what it accepted, rejected and failed on, per key, since it started.",
-        (Field("accepted", MapOf(Text(256), COUNT, 64), "accepted payloads so far, per key"),
-         Field("rejected", MapOf(Text(256), COUNT, 64), "rejected payloads so far, per key (broke the contract)"),
-         Field("errors", MapOf(Text(256), COUNT, 64),
-               "payloads that passed decoding but made the node's handler raise, per key (a bug; logged "
-               "at most once a second)"),
-         Field("uptime_s", Float(0.0, T_MAX_S, "s"), "time since the node started")),
-        max_bytes=LARGE_MAX_BYTES,
-    ),
-    KeySpec(
-        Kind.ALIVE, "papac/<table>/alive/<role>/<id>", "liveliness", "every node, for itself",
-        "token held while the node runs",
-        f"Liveliness token; role is one of {', '.join(ROLES)}.  No payload: subscribers "
-        "see PUT when it appears and DELETE when its session ends or is lost.",
-    ),
-)}
+REGISTRY: dict[Kind, KeySpec] = {
+    s.kind: s
+    for s in (
+        KeySpec(
+            Kind.TRACKER_HAND,
+            "papac/<table>/tracker/<actor>/hand",
+            "pub/sub",
+            "tracker bridge",
+            "tracker's rate (sim 120 Hz; up to 1 kHz)",
+            "One hand sample of one actor, as measured.",
+            (
+                Field("p", _pos(), "hand position [x, y, z]"),
+                Field("vel", VEL, "hand velocity [vx, vy, vz], if the tracker estimates it", required=False),
+            ),
+        ),
+        KeySpec(
+            Kind.TASK_STATE,
+            "papac/<table>/task/state",
+            "pub/sub",
+            "task node",
+            "60 Hz and on every change",
+            "The authoritative task state.  disc and target are nil while no disc is on the table.",
+            (
+                Field("trial", Int(-1, INT32_MAX), "current (or last) trial index, 0-based; -1 before the first"),
+                Field("block", Int(-1, INT32_MAX), "current block index, 0-based; -1 before the first"),
+                Field("phase", Choice(("idle", "free", "held", "done")), "task phase"),
+                Field("disc", _DISC, "the disc", nullable=True),
+                Field("target", _TARGET, "the current trial's target", nullable=True),
+                Field("sides", MapOf(Ident(), Choice(SIDES), 16), "side each actor stands on"),
+                Field("trials_completed", Int(0, INT32_MAX), "trials finished so far"),
+                Field("trials_total", Int(0, INT32_MAX), "trials in the session"),
+                Field(
+                    "received",
+                    Bool(),
+                    "the holder got the disc by a pass (it carries it, never passes back)",
+                    required=False,
+                ),
+                Field(
+                    "hands",
+                    MapOf(Ident(), _pos(), 16),
+                    "each actor's hand as the task last saw it [x, y, z]; a restarted agent re-anchors here",
+                    required=False,
+                ),
+            ),
+            max_bytes=LARGE_MAX_BYTES,
+        ),
+        KeySpec(
+            Kind.TASK_LAYOUT,
+            "papac/<table>/task/layout",
+            "queryable",
+            "task node",
+            "on query",
+            "The table layout (table size, targets, disc spawn region, rest centres, pass "
+            "cluster centres, ...).  Open-ended: any entries beyond the header, validated "
+            "generically (string keys, finite numbers, bounded depth).",
+            max_bytes=LARGE_MAX_BYTES,
+            open_fields=True,
+        ),
+        KeySpec(
+            Kind.TASK_EVENTS,
+            "papac/<table>/task/events",
+            "pub/sub",
+            "task node",
+            "on event",
+            "Something happened on the table.",
+            (
+                Field(
+                    "kind",
+                    Choice(("block_start", "trial_start", "pick", "pass", "complete", "abandon", "session_end")),
+                    "what happened",
+                ),
+                Field("trial", Int(-1, INT32_MAX), "trial index it happened in"),
+                Field("actor", Ident(), "actor involved, nil if none", nullable=True),
+                Field("p", _pos(), "where (disc centre [x, y, z]), if it has a place", required=False),
+            ),
+        ),
+        KeySpec(
+            Kind.AGENT_SETPOINT,
+            "papac/<table>/agent/<id>/setpoint",
+            "pub/sub",
+            "agent node",
+            "120 Hz default, up to 1 kHz",
+            "Where the agent wants its hand now.",
+            (
+                Field("p", _pos(), "hand position setpoint [x, y, z]"),
+                Field("vel", VEL, "hand velocity setpoint [vx, vy, vz]"),
+                Field(
+                    "src_seq",
+                    Int(-1, UINT64_MAX),
+                    "seq of the tracker_hand sample it was computed from, -1 if none (latency benchmark)",
+                ),
+            ),
+        ),
+        KeySpec(
+            Kind.AGENT_STATE,
+            "papac/<table>/agent/<id>/state",
+            "pub/sub",
+            "agent node",
+            "~30 Hz",
+            "The agent's decision variables, for monitoring and logs.",
+            (
+                Field("goal", Choice(("rest", "pickup", "target", "pass")), "current goal"),
+                Field("x_s", SCALAR, "pick decision state (eq 8): < 0 pick the disc up, > 0 leave it"),
+                Field("x_p", SCALAR, "pass decision state (eq 8): < 0 carry it alone, > 0 pass it"),
+                Field("alpha_s", SCALAR, "pick control parameter driving x_s (eq 9)"),
+                Field("alpha_p", SCALAR, "pass control parameter driving x_p (eq 10)"),
+                Field("coactor_present", Bool(), "the co-actor's tracker liveliness token is up"),
+                Field("coactor_fresh", Bool(), "a co-actor hand sample arrived recently (arrival clock)"),
+                Field("rejected", MapOf(Text(256), COUNT, 64), "rejected payloads so far, per key"),
+            ),
+            max_bytes=LARGE_MAX_BYTES,
+        ),
+        KeySpec(
+            Kind.HAND_ACTUAL,
+            "papac/<table>/hand/<id>/actual",
+            "pub/sub",
+            "whatever moves the agent's hand (sim, motion bridge)",
+            "the mover's rate",
+            "The actual position of the agent's hand.",
+            (
+                Field("p", _pos(), "hand position [x, y, z]"),
+                Field("vel", VEL, "hand velocity [vx, vy, vz], if known", required=False),
+            ),
+        ),
+        KeySpec(
+            Kind.BRIDGE_STATE,
+            "papac/<table>/bridge/<id>/state",
+            "pub/sub",
+            "motion bridge",
+            "the bridge's rate (added by the motion bridge)",
+            "Safety state of the motion bridge.",
+            (
+                Field("mode", Choice(("tracking", "slowed", "protective_stop", "watchdog_stop")), "bridge mode"),
+                Field("separation_m", Float(0.0, 1000.0, "m"), "current human-robot separation"),
+                Field("s_p_m", Float(0.0, 1000.0, "m"), "protective separation distance required now"),
+                Field("v_scale", Float(0.0, 1.0), "speed scaling applied, 0..1"),
+                Field("counters", MapOf(Text(64), COUNT, 64), "event counters (stops, rejections, ...)"),
+                Field(
+                    "held",
+                    Bool(),
+                    "the bridge is holding the hand back from the setpoint (stopped, or slowed "
+                    "and lagging); the agent re-anchors to the actual hand",
+                    required=False,
+                ),
+                Field(
+                    "keep_out",
+                    Struct(
+                        (
+                            Field("centre", _pos(2), "[x, y] of the disc's centre (the arm's base axis)"),
+                            Field("radius", Float(0.001, 2.0, "m"), "the disc's radius"),
+                            Field(
+                                "tail",
+                                Vec(2, 1.0, ""),
+                                "unit [x, y] from the centre toward the arm's edge: no passing that side",
+                            ),
+                        )
+                    ),
+                    "where the arm's tool point cannot go near its own base, for the agent to steer round "
+                    "(papac_net/model/keepout.py); absent for a driver with no body (the avatar)",
+                    required=False,
+                ),
+            ),
+            max_bytes=LARGE_MAX_BYTES,
+        ),
+        KeySpec(
+            Kind.BRIDGE_COMMAND,
+            "papac/<table>/bridge/<id>/command",
+            "pub/sub",
+            "motion bridge",
+            "the bridge's control rate (added by the motion bridge)",
+            "The smoothed, limited command the bridge sends to the arm.",
+            (
+                Field("p", _pos(), "commanded position [x, y, z]"),
+                Field("vel", VEL, "commanded velocity [vx, vy, vz]"),
+                Field("acc", ACC, "commanded acceleration [ax, ay, az]"),
+            ),
+        ),
+        KeySpec(
+            Kind.NODE_STATUS,
+            "papac/<table>/status/<role>/<id>",
+            "pub/sub",
+            "every node, for itself",
+            "1 Hz",
+            "Health of one node: what it accepted, rejected and failed on, per key, since it started.",
+            (
+                Field("accepted", MapOf(Text(256), COUNT, 64), "accepted payloads so far, per key"),
+                Field(
+                    "rejected", MapOf(Text(256), COUNT, 64), "rejected payloads so far, per key (broke the contract)"
+                ),
+                Field(
+                    "errors",
+                    MapOf(Text(256), COUNT, 64),
+                    "payloads that passed decoding but made the node's handler raise, per key (a bug; logged "
+                    "at most once a second)",
+                ),
+                Field("uptime_s", Float(0.0, T_MAX_S, "s"), "time since the node started"),
+            ),
+            max_bytes=LARGE_MAX_BYTES,
+        ),
+        KeySpec(
+            Kind.ALIVE,
+            "papac/<table>/alive/<role>/<id>",
+            "liveliness",
+            "every node, for itself",
+            "token held while the node runs",
+            f"Liveliness token; role is one of {', '.join(ROLES)}.  No payload: subscribers "
+            "see PUT when it appears and DELETE when its session ends or is lost.",
+        ),
+    )
+}
 
 
 # ---------------------------------------------------------------------------

@@ -22,8 +22,9 @@ import json
 import logging
 import re
 import threading
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import zenoh
 
@@ -129,8 +130,9 @@ def _endpoints(value: Any) -> list[str]:
     return [str(e) for e in value or []]
 
 
-def build_config(config_file: str | Path | None = None, connect: Iterable[str] | None = None,
-                 listen: Iterable[str] | None = None) -> zenoh.Config:
+def build_config(
+    config_file: str | Path | None = None, connect: Iterable[str] | None = None, listen: Iterable[str] | None = None
+) -> zenoh.Config:
     """The zenoh.Config :func:`open_session` would open (see there)."""
     if config_file is None:
         cfg = zenoh.Config()
@@ -149,7 +151,8 @@ def build_config(config_file: str | Path | None = None, connect: Iterable[str] |
         if _get(cfg, MULTICAST_KEY) is True:
             raise ZenohConfigError(
                 f"zenoh config {path}: {MULTICAST_KEY} is true; papac-net never enables multicast "
-                f"scouting (it would send UDP off this host). Set it to false, or remove it.")
+                f"scouting (it would send UDP off this host). Set it to false, or remove it."
+            )
         # Keys left unset would take zenoh's own defaults, which listen on every
         # interface and scout by multicast; give them ours instead.
         for key in ("mode", MULTICAST_KEY, "scouting/multicast/listen"):
@@ -176,8 +179,9 @@ def build_config(config_file: str | Path | None = None, connect: Iterable[str] |
     return cfg
 
 
-def open_session(config_file: str | None = None, connect: list[str] | None = None,
-                 listen: list[str] | None = None) -> zenoh.Session:
+def open_session(
+    config_file: str | None = None, connect: list[str] | None = None, listen: list[str] | None = None
+) -> zenoh.Session:
     """Open a Zenoh session with multicast scouting off.
 
     ``config_file``: a zenoh JSON5 file (e.g. deploy/zenoh-peer.json5); None for the
@@ -203,8 +207,12 @@ def open_session(config_file: str | None = None, connect: list[str] | None = Non
         raise ZenohConfigError(f"cannot open zenoh session: {_zmsg(e)}") from None
     _OPEN[:] = [s for s in _OPEN if not s.is_closed()]
     _OPEN.append(session)
-    log.info("zenoh session %s: listen %s, connect %s", session.zid(),
-             _endpoints(_get(cfg, "listen/endpoints")), _endpoints(_get(cfg, "connect/endpoints")))
+    log.info(
+        "zenoh session %s: listen %s, connect %s",
+        session.zid(),
+        _endpoints(_get(cfg, "listen/endpoints")),
+        _endpoints(_get(cfg, "connect/endpoints")),
+    )
     return session
 
 
@@ -218,16 +226,35 @@ def _table(value: str) -> str:
 def add_zenoh_args(parser: argparse.ArgumentParser) -> None:
     """Add ``--zenoh-config``, ``--connect``, ``--listen`` (both repeatable) and ``--table``."""
     g = parser.add_argument_group("zenoh")
-    g.add_argument("--zenoh-config", metavar="FILE", default=None,
-                   help="zenoh JSON5 config (default: built in, same as deploy/zenoh-peer.json5); "
-                        "multicast scouting is always off")
-    g.add_argument("--connect", metavar="ENDPOINT", action="append", default=None,
-                   help=f"endpoint to connect to, repeatable; replaces the config's (default {TASK_ENDPOINT})")
-    g.add_argument("--listen", metavar="ENDPOINT", action="append", default=None,
-                   help=f"endpoint to listen on, repeatable; replaces the config's (default {EPHEMERAL_ENDPOINT}; "
-                        f"the task node uses {TASK_ENDPOINT})")
-    g.add_argument("--table", metavar="NAME", type=_table, default="default",
-                   help="table name: keys are papac/<table>/... (default: default)")
+    g.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        default=None,
+        help="zenoh JSON5 config (default: built in, same as deploy/zenoh-peer.json5); "
+        "multicast scouting is always off",
+    )
+    g.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        action="append",
+        default=None,
+        help=f"endpoint to connect to, repeatable; replaces the config's (default {TASK_ENDPOINT})",
+    )
+    g.add_argument(
+        "--listen",
+        metavar="ENDPOINT",
+        action="append",
+        default=None,
+        help=f"endpoint to listen on, repeatable; replaces the config's (default {EPHEMERAL_ENDPOINT}; "
+        f"the task node uses {TASK_ENDPOINT})",
+    )
+    g.add_argument(
+        "--table",
+        metavar="NAME",
+        type=_table,
+        default="default",
+        help="table name: keys are papac/<table>/... (default: default)",
+    )
 
 
 def session_from_args(args: argparse.Namespace) -> zenoh.Session:

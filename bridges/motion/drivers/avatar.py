@@ -9,7 +9,7 @@ exactly as for an arm.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from bridges.motion.drivers.base import DriverError, Vec3, check_vec3
 

@@ -38,7 +38,8 @@ See docs/drivers.md for how a real arm (UR RTDE, Franka) fits behind this.
 
 from __future__ import annotations
 
-from typing import Protocol, Sequence, runtime_checkable
+from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
 
 from bridges.motion.vec import Vec3, check_vec3
 from papac_net.model.keepout import KeepOut

@@ -32,8 +32,9 @@ which is also the MuJoCo world frame.  Model and figures: sim_arm.xml, docs/driv
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -137,7 +138,9 @@ class SimArm:
         if side not in ("A", "B"):
             raise ValueError(f"side: expected 'A' or 'B', got {side!r}")
         if not 0.0 < period_s <= 0.004:
-            raise ValueError(f"period_s: expected 0 < period_s <= 0.004 s (servo gains are tuned for that), got {period_s}")
+            raise ValueError(
+                f"period_s: expected 0 < period_s <= 0.004 s (servo gains are tuned for that), got {period_s}"
+            )
         if not 0.0 <= tool_length <= 0.3:
             raise ValueError(f"tool_length: expected 0..0.3 m, got {tool_length}")
         bx, by, yaw = default_base_pose(side) if base_pose is None else check_vec3("base_pose", base_pose)

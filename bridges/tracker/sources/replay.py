@@ -21,8 +21,9 @@ class ReplaySource:
 
     name = "replay"
 
-    def __init__(self, path: str | Path, actor: str | None = None, loop: bool = False,
-                 rename_to: str | None = None) -> None:
+    def __init__(
+        self, path: str | Path, actor: str | None = None, loop: bool = False, rename_to: str | None = None
+    ) -> None:
         """``actor``: replay only this actor's rows; ``rename_to``: publish them under this name."""
         self.rows: list[tuple[float, Sample]] = []
         with Path(path).open(newline="") as fh:

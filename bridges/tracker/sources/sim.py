@@ -8,11 +8,10 @@ says (``sides``) and re-draws its rest and pass locations at every new trial.
 
 from __future__ import annotations
 
+from bridges.tracker.sources.base import Sample, World
 from papac_net.model import ModelParams, Perception, Seat, SimulatedHuman
 from papac_net.sim import fill_perception
 from papac_net.task import Layout
-
-from bridges.tracker.sources.base import Sample, World
 
 
 class SimHumanSource:
@@ -20,8 +19,7 @@ class SimHumanSource:
 
     name = "sim"
 
-    def __init__(self, actor: str, params: ModelParams, layout: Layout, seed: int = 0,
-                 rate_hz: float = 120.0) -> None:
+    def __init__(self, actor: str, params: ModelParams, layout: Layout, seed: int = 0, rate_hz: float = 120.0) -> None:
         self.actor = actor
         self.layout = layout
         self.hand = SimulatedHuman(params.human, dt=params.dt, seed=seed)
