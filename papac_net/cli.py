@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import sys
@@ -123,6 +124,14 @@ def cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+#: papac_net's own node-like subcommands: (name, module with add_args and run).
+NODE_COMMANDS: tuple[tuple[str, str], ...] = (
+    ("task", "papac_net.nodes.task_node"),
+    ("agent", "papac_net.nodes.agent_node"),
+    ("demo", "papac_net.demo"),
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="papac", description="PAPAc, the pick-and-place agent of Lamb et al. (HAI '17).")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -152,10 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("params", help="print docs/parameters.md, generated from the code")
     p.set_defaults(fn=cmd_params)
 
-    from papac_net import demo
-    from papac_net.nodes import agent_node, task_node
-
-    commands = [("task", task_node), ("agent", agent_node), ("demo", demo)]
+    commands = [(name, importlib.import_module(path)) for name, path in NODE_COMMANDS]
     # The bridges (and a lab's own packages) are plug-ins: papac_net never imports them.
     commands += [(name, plugins.load("papac.commands", name)) for name in plugins.names("papac.commands")]
     for name, mod in commands:
