@@ -12,7 +12,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import HealthCheck, assume, event, example, given, settings
 from hypothesis import strategies as st
 
 from bridges.motion.limits import MotionLimits
@@ -214,6 +214,14 @@ def _run_stream(segments, start_p=(0.0, 0.0, 0.2)):
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(segment, min_size=4, max_size=16), position)
+# Found by hypothesis: a target velocity (1 m/s on y) beyond the scaled limit (0.59 m/s)
+# near the target position, once made ruckig refuse the track input outright.
+@example(
+    segments=[("hold", 1, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)] * 9 + [
+        ("hold", 40, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0),
+        ("jitter", 6, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 0.29413813753115386)],
+    start=(0.0, 1.0, 0.0),
+)
 def test_random_setpoint_streams_stay_within_limits(segments, start):
     _, modes, periods = _run_stream(segments, start)
     event("periods: " + ("<200" if periods < 200 else "<1000" if periods < 1000 else ">=1000"))
@@ -428,25 +436,45 @@ def test_ruckig_failure_brakes_continuously_and_is_counted():
     assert np.linalg.norm(sm.state.v) > 0.1   # moving again, towards a sane target
 
 
-# A valid mid-motion input on which ruckig 0.19.4's time synchronisation fails ("error in
-# step 2 in dof: 0 for t sync"), caught by the closed-loop scenario test.
-_SYNC_FAILURE = dict(
-    p=(1.0168096708642225, 1.0168096708642225, 0.6011478955448486),
-    v=(1.9869332144458742, 1.9869332144458742, 0.5290182771258802),
-    a=(2.8000127379130983, 2.8000127379130983, -1.1240565383040209),
-    target_p=(1.2291766022900146, 1.2291766022900146, 0.6687529806870044),
-    target_v=(0.6917144638660746, 0.6917144638660746, 0.20751433915982237),
-)
+# Mid-motion states that ruckig's own trajectories reached, an ulp or two beyond the
+# heading limit (v + a|a|/(2 max_jerk) = scaled max_velocity, at the end of an
+# acceleration phase), on which ruckig 0.19.4 fails when handed them as they are: it
+# prepends a degenerate brake profile and then cannot plan from the brake's end.
+_EDGE_STATES = {
+    # "error in step 2 in dof: 0 for t sync", caught by the closed-loop scenario test.
+    "time sync": dict(
+        p=(1.0168096708642225, 1.0168096708642225, 0.6011478955448486),
+        v=(1.9869332144458742, 1.9869332144458742, 0.5290182771258802),
+        a=(2.8000127379130983, 2.8000127379130983, -1.1240565383040209),
+        target_p=(1.2291766022900146, 1.2291766022900146, 0.6687529806870044),
+        target_v=(0.6917144638660746, 0.6917144638660746, 0.20751433915982237),
+        v_scale=1.0,
+    ),
+    # "error in step 1, dof: 1", synchronised or not: a scaled limit, heading to -vmax,
+    # a target velocity (1 m/s, clipped to +vmax) at the opposite limit; found by
+    # test_random_setpoint_streams_stay_within_limits.
+    "step 1": dict(
+        p=(-2.4e-06, 0.9954437869702981, 0.0),
+        v=(-0.0012, -0.3035954662929626, 0.0),
+        a=(0.0, -13.0693720301171, 0.0),
+        target_p=(-0.03992435563117452, 0.03992435563117452, 0.0),
+        target_v=(0.0, 1.0, 0.0),
+        v_scale=0.29413813753115386,
+    ),
+}
 
 
-def test_time_sync_failure_is_retried_unsynchronised_not_braked():
+@pytest.mark.parametrize("case", sorted(_EDGE_STATES))
+def test_states_an_ulp_beyond_the_limits_are_tracked_without_ruckig_errors(case):
     import ruckig
 
-    c = _SYNC_FAILURE
+    c = _EDGE_STATES[case]
+    vmax = LIM.scaled_velocity(c["v_scale"])
+    target_v = [max(-m, min(m, v)) for v, m in zip(c["target_v"], vmax)]
     otg, inp, out = ruckig.Ruckig(3, DT), ruckig.InputParameter(3), ruckig.OutputParameter(3)
     inp.current_position, inp.current_velocity, inp.current_acceleration = c["p"], c["v"], c["a"]
-    inp.target_position, inp.target_velocity = c["target_p"], c["target_v"]
-    inp.max_velocity, inp.max_acceleration, inp.max_jerk = LIM.max_velocity, LIM.max_acceleration, LIM.max_jerk
+    inp.target_position, inp.target_velocity = c["target_p"], target_v
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = vmax, LIM.max_acceleration, LIM.max_jerk
     try:
         plain_ok = otg.update(inp, out) >= 0
     except ruckig.RuckigError:
@@ -457,12 +485,49 @@ def test_time_sync_failure_is_retried_unsynchronised_not_braked():
     sm.reset(c["p"], c["v"], c["a"])
     chk = LimitChecker()
     chk.start(*sm.state)
+    chk.record(sm.step(c["target_p"], c["target_v"], c["v_scale"]), False, None)
+    assert sm.error_count == 0 and sm.mode is SmootherMode.TRACK, sm.last_error
+    for _ in range(100):
+        chk.record(sm.step(c["target_p"], c["target_v"], c["v_scale"]), False, None)
+    chk.check()
+    assert sm.error_count == 0 and sm.fallback_count == 0, sm.last_error
+
+
+class _SyncRefusingRuckig:
+    """A Ruckig that refuses its first time-synchronised calculation, the way 0.19.4's step 2 can."""
+
+    def __init__(self, dt: float) -> None:
+        import ruckig
+
+        self._ruckig = ruckig
+        self._otg = ruckig.Ruckig(3, dt)
+        self.refused = 0
+
+    def update(self, inp, out):
+        if inp.synchronization == self._ruckig.Synchronization.Time and not self.refused:
+            self.refused += 1
+            raise self._ruckig.RuckigError("[ruckig] error in step 2 in dof: 0 for t sync: (injected)")
+        return self._otg.update(inp, out)
+
+    def reset(self) -> None:
+        self._otg.reset()
+
+
+def test_time_sync_failure_is_retried_unsynchronised_not_braked():
+    c = _EDGE_STATES["time sync"]
+    sm = Smoother(LIM, DT)
+    sm.reset(c["p"], c["v"], c["a"])
+    sm._otg = flaky = _SyncRefusingRuckig(DT)
+    chk = LimitChecker()
+    chk.start(*sm.state)
     chk.record(sm.step(c["target_p"], c["target_v"], 1.0), False, None)
+    assert flaky.refused == 1
     assert sm.error_count == 1 and sm.fallback_count == 0 and sm.mode is SmootherMode.TRACK
+    assert "t sync" in sm.last_error
     for _ in range(100):   # and carries on synchronised
         chk.record(sm.step(c["target_p"], c["target_v"], 1.0), False, None)
     chk.check()
-    assert sm.fallback_count == 0
+    assert sm.error_count == 1 and sm.fallback_count == 0
 
 
 @settings(max_examples=100, deadline=None)

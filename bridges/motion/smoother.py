@@ -35,11 +35,13 @@ Modes (``Smoother.mode``):
 Every ruckig failure (a Result < 0, the exception the Python binding raises instead -
 RuckigError for invalid input, ValueError for a result code its enum lacks - or an output
 that does not follow from the current state within the limits) is counted in
-``error_count``.  A failed TRACK period is retried once without time synchronisation
-(ruckig's step-2 synchronisation fails on rare valid inputs); anything still failing is
-answered by braking from the current state, which is continuous with the last output, and
-counted in ``fallback_count``.  After such a fallback the hand is brought to rest before
-tracking is tried again.
+``error_count``.  A current state beyond the position interface's limits by rounding is
+moved onto them before TRACK has ruckig plan from it (0.19.4 fails on some such states;
+see ``_into_track_envelope``).  A failed TRACK period is retried once without time
+synchronisation (ruckig's step-2 synchronisation fails on rare valid inputs); anything
+still failing is answered by braking from the current state, which is continuous with the
+last output, and counted in ``fallback_count``.  After such a fallback the hand is brought
+to rest before tracking is tried again.
 """
 
 from __future__ import annotations
@@ -206,6 +208,7 @@ class Smoother:
         self._write_state(self._inp)
         self._otg.reset()
         self._config: tuple | None = None  # what _inp is configured for; forces reconfiguration
+        self._track_target: tuple | None = None  # target of the last successful TRACK period
         self._shed_key: tuple | None = None
         self._fault_brake = False
         self._mode = SmootherMode.TRACK
@@ -327,6 +330,49 @@ class Smoother:
                 return False
         return True
 
+    def _into_track_envelope(self, vmax: Vec3) -> None:
+        """Hand ruckig a current state within the position interface's limits, as ruckig tests them.
+
+        ``_feasible`` lets TRACK start from states outside the limits by rounding (ruckig's
+        own trajectories end their acceleration phases exactly on v + a|a|/(2 max_jerk) =
+        vmax, give or take an ulp).  Ruckig treats any excursion, however small, as a
+        violation and prepends a brake profile; for an excursion of an ulp that brake is
+        degenerate (it ends with the acceleration overshooting zero by the square root of
+        the rounding error, the velocity still an ulp outside), and ruckig 0.19.4 then
+        fails to plan from the brake's end on some targets: "error in step 1",
+        synchronised or not, e.g. for a target velocity near the opposite limit (clipping
+        the target velocity further inside does not help), or "error in step 2 ... for t
+        sync".  So the velocity (and the acceleration) are moved onto the boundary here,
+        by at most what ``_feasible`` tolerates (1e-9 relative): far below anything the
+        arm can resolve, and the outputs stay continuous within the limits.  Evaluated
+        the way ruckig tests it (v + a*a/(2j), strict comparison).  Leaves the input, and
+        therefore ruckig's current trajectory, untouched when the state is inside.
+        """
+        amax, jmax = self._limits.max_acceleration, self._limits.max_jerk
+        v3, a3 = list(self._v), list(self._a)
+        for i in range(3):
+            lim, v, a = vmax[i], v3[i], a3[i]
+            a = max(-amax[i], min(amax[i], a))
+            v = max(-lim, min(lim, v))
+            j2 = 2.0 * jmax[i]
+            if abs(v + a * abs(a) / j2) > lim:
+                span = 2.0 * lim * (1.0 - 1e-12)
+                if abs(a * abs(a) / j2) > span:
+                    # Only at a small scaled limit: even from the far boundary the ramp to
+                    # a = 0 would overshoot, so the acceleration gives the last bit.
+                    a = math.copysign(math.sqrt(span * j2), a)
+                    while abs(a * abs(a) / j2) > span:
+                        a = math.nextafter(a, 0.0)
+                drift = a * abs(a) / j2             # velocity gained while a is ramped to 0
+                v = math.copysign(lim, drift) - drift
+                while abs(v + drift) > lim:         # an ulp or two of rounding at most
+                    v = math.nextafter(v, -drift)
+            v3[i], a3[i] = v, a
+        v_in, a_in = (v3[0], v3[1], v3[2]), (a3[0], a3[1], a3[2])
+        if v_in != self._v or a_in != self._a:
+            self._inp.current_velocity = v_in
+            self._inp.current_acceleration = a_in
+
     def _shed_target(self, s: float, vmax: Vec3) -> Vec3:
         """Velocity to shed towards: where the hand is heading, scaled into the new limit.
 
@@ -350,24 +396,33 @@ class Smoother:
 
     def _track_step(self, tp: Vec3, tv: Vec3, s: float, vmax: Vec3) -> MotionState:
         key = ("track", s)
-        if self._config != key:
+        replan = self._config != key
+        if replan:
             self._configure_track(s, vmax)
             self._config = key
         inp = self._inp
-        inp.target_position = tp
         # ruckig refuses a target velocity outside the limits; the setpoint's velocity is a
         # hint, the position is what must be reached.
-        inp.target_velocity = (
+        target = (tp, (
             max(-vmax[0], min(vmax[0], tv[0])),
             max(-vmax[1], min(vmax[1], tv[1])),
             max(-vmax[2], min(vmax[2], tv[2])),
-        )
+        ))
+        inp.target_position, inp.target_velocity = target
+        if replan or target != self._track_target:
+            # ruckig plans afresh from the current state: hand it one within its limits.
+            # (With an unchanged input it follows its current trajectory and never looks
+            # at the state; changing the state then would only force needless re-plans.)
+            self._into_track_envelope(vmax)
+        self._track_target = None
         failure = self._update(self._limits.max_acceleration, self._limits.max_jerk)
         if failure is not None:
-            # The failure seen in practice is ruckig's time synchronisation ("error in step
-            # 2 ... for t sync", valid input, mid-motion).  Without synchronisation every
-            # axis is still time-optimal within its own limits, so retry that before
-            # stopping the hand for a numerical hiccup.  Next period synchronises again.
+            # ruckig's time synchronisation is fragile mid-motion ("error in step 2 ...
+            # for t sync"): on the edge states _into_track_envelope now moves inside, and
+            # on states exactly on the limits at small scaled limits (synchronised
+            # durations of minutes).  Without synchronisation every axis is still
+            # time-optimal within its own limits, so retry that before stopping the hand
+            # for a numerical hiccup.  Next period synchronises again.
             self._record_error(f"track: {failure}")
             self._inp.synchronization = Synchronization.No
             failure = self._update(self._limits.max_acceleration, self._limits.max_jerk)
@@ -375,6 +430,7 @@ class Smoother:
             if failure is not None:
                 self._online_failure(f"track (unsynchronised): {failure}")
                 return self._velocity_step(ZERO3, SmootherMode.BRAKE)
+        self._track_target = target
         self._mode = SmootherMode.TRACK
         self._shed_key = None
         return self.state
