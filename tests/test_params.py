@@ -28,7 +28,8 @@ def _load(tmp_path, text, cls=ModelParams):
         ("[agent.passing]\ncentre_A = [0.3]\n", "agent.passing.centre_A", "expected 2 values"),
         ("[agent.heading]\nreset_on_subgoal = 1\n", "agent.heading.reset_on_subgoal", "expected true or false"),
         ("agent = 3\n", "agent", "expected a table"),
-        ("dt = 0.5\n", "dt", "<= 0.02"),
+        ("dt = 0.5\n", "dt", "within (0, 0.02]"),
+        ("dt = 0\n", "dt", "within (0, 0.02]"),
         ("[agent.noise]\ngain_jitter = 2.0\n", "agent.noise.gain_jitter", "within [0, 1]"),
     ],
 )

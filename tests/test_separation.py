@@ -2,7 +2,7 @@
 and a closed-loop adversarial scenario with the real smoother (ruckig) in the loop.
 
 Run as a script for the full sweep and the worst margin:
-    /work/venv/bin/python tests/test_separation.py
+    .venv/bin/python tests/test_separation.py
 """
 
 from __future__ import annotations

@@ -111,7 +111,7 @@ def _first_sample_at(wire: Wire) -> float:
 
 
 def _check_fresh(procs, wire: Wire, first_sample: float, until: float) -> dict:
-    """The issue's bound from the test's own arrival clock, and the share while samples flow."""
+    """Freshness within 0.5 s of the first sample, on the test's own arrival clock, and the share while samples flow."""
     snap = wire.snapshot()
     states = snap["state"]
     fresh = [t for t, s in states if s["coactor_fresh"]]

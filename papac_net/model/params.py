@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from papac_net.config import ConfigError, param
+from papac_net.config import check_params, param
 
 FW = "Fajen & Warren 2003 form; retuned for hand scale (docs/fidelity.md)"
 CAL = "calibrated on the 2 x 150 protocol (docs/fidelity.md)"
@@ -203,10 +203,11 @@ def _human_default() -> HandModelParams:
 class ModelParams:
     """The whole parameter file: integrator, PAPAc and the simulated human."""
 
-    dt: float = param(0.001, "s", "issue: fixed step, default 1 ms", "positive", "integrator step")
+    dt: float = param(
+        0.001, "s", "ours: fixed step; above 20 ms the integration is not stable", "(0, 0.02]", "integrator step"
+    )
     agent: HandModelParams = field(default_factory=HandModelParams)
     human: HandModelParams = field(default_factory=_human_default)
 
     def __post_init__(self) -> None:
-        if self.dt > 0.02:
-            raise ConfigError(f"dt: must be <= 0.02 s for a stable integration, got {self.dt!r}")
+        check_params(self)

@@ -94,7 +94,7 @@ class ZenohConfigError(Exception):
 
 
 def _zmsg(e: Exception) -> str:
-    # zenoh appends " at /root/.cargo/...rs:NN." source locations: noise for users.
+    # zenoh appends " at <path>/<file>.rs:NN." source locations: noise for users.
     return re.sub(r"\s+at /\S+\.rs:\d+\.?", "", str(e)).strip()
 
 
