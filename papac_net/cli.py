@@ -8,9 +8,9 @@ import json
 import math
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
 from papac_net import plugins
+from papac_net.argtypes import float_in, input_file, int_in, output_dir
 from papac_net.config import ConfigError, load_toml
 
 
@@ -33,10 +33,12 @@ def _sim_args(p: argparse.ArgumentParser) -> None:
         default="papac",
         help="what drives the agent's seat (human: two simulated humans, the paper's baseline)",
     )
-    p.add_argument("--trials", type=int, default=None, help="trials in all (default: the layout's protocol, 2 x 150)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--layout", type=Path, default=None, help="layout TOML (default: the shipped one)")
-    p.add_argument("--params", type=Path, default=None, help="model parameters TOML (default: built in)")
+    p.add_argument(
+        "--trials", type=int_in(1), default=None, help="trials in all (default: the layout's protocol, 2 x 150)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed of the session (targets, noise, decisions)")
+    p.add_argument("--layout", type=input_file, default=None, help="layout TOML (default: the shipped one)")
+    p.add_argument("--params", type=input_file, default=None, help="model parameters TOML (default: built in)")
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
@@ -138,24 +140,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sim", help="the closed loop in one process (no network)")
     _sim_args(p)
-    p.add_argument("--out", type=Path, default=None, help="write trials.csv and paths.csv here")
+    p.add_argument("--out", type=output_dir, default=None, help="write trials.csv and paths.csv in this folder")
     p.add_argument("--json", action="store_true", help="end with one JSON line of figures")
     p.set_defaults(fn=cmd_sim)
 
     p = sub.add_parser("fidelity", help="the sim over many seeds, as a markdown table (docs/fidelity.md)")
     _sim_args(p)
-    p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--seeds", type=int_in(1, 1000), default=10, help="sessions to run, seeds 0..N-1")
+    p.add_argument("--workers", type=int_in(1, 64), default=2, help="processes to run them in")
+    p.add_argument("--json", action="store_true", help="one JSON line instead of the table")
     p.set_defaults(fn=cmd_fidelity)
 
     p = sub.add_parser("bench", help="benchmarks: one JSON line of figures")
-    p.add_argument("what", choices=("step", "sim", "latency", "loop", "codec"))
-    p.add_argument("--seconds", type=float, default=30.0, help="loop: how long to measure")
+    p.add_argument("what", choices=("step", "sim", "latency", "loop", "codec"), help="which benchmark")
+    p.add_argument("--seconds", type=float_in(0, 3600, lo_open=True), default=30.0, help="loop: how long to measure")
     p.add_argument("--driver", choices=("avatar", "sim-arm"), default="sim-arm", help="loop: the driver")
-    p.add_argument("--samples", type=int, default=6000, help="latency: samples to send")
-    p.add_argument("--trials", type=int, default=None)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--samples", type=int_in(1, 10**6), default=6000, help="latency: samples to send")
+    p.add_argument("--trials", type=int_in(1), default=None, help="sim: trials (default: the protocol's)")
+    p.add_argument("--seed", type=int, default=0, help="sim: seed")
     p.set_defaults(fn=cmd_bench)
 
     p = sub.add_parser("params", help="print docs/parameters.md, generated from the code")

@@ -28,7 +28,6 @@ import threading
 import time
 from array import array
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from bridges.motion.bench import percentile
@@ -36,6 +35,7 @@ from bridges.motion.bridge import BridgeCore, Command, Mode
 from bridges.motion.drivers.avatar import AvatarDriver
 from bridges.motion.drivers.base import Driver
 from bridges.motion.vec import Vec3
+from papac_net.argtypes import float_in, identifier, input_file, int_in, output_file
 from papac_net.config import load_toml
 from papac_net.nodes.node import Node, setup_logging
 from papac_net.task import load_task_config
@@ -51,16 +51,18 @@ REST_EPS = 1e-9
 
 def add_args(p: argparse.ArgumentParser) -> None:
     add_zenoh_args(p)
-    p.add_argument("--id", default="papac", help="the agent whose hand this bridge moves")
-    p.add_argument("--actor", default="human", help="the human whose hand is tracked (separation)")
-    p.add_argument("--driver", choices=("avatar", "sim-arm"), default="avatar")
-    p.add_argument("--rate", type=float, default=None, help="control rate (Hz; default from config, 1000)")
-    p.add_argument("--config", type=Path, default=None, help="motion TOML: [limits] [separation] [bridge]")
-    p.add_argument("--layout", type=Path, default=None)
-    p.add_argument("--actual-every", type=int, default=4, help="publish hand/<id>/actual every N periods")
-    p.add_argument("--stats", type=Path, default=None, help="write timing and tracking figures here on exit")
+    p.add_argument("--id", type=identifier, default="papac", help="the agent whose hand this bridge moves")
+    p.add_argument("--actor", type=identifier, default="human", help="the human whose hand is tracked (separation)")
+    p.add_argument("--driver", choices=("avatar", "sim-arm"), default="avatar", help="what the commands drive")
+    p.add_argument(
+        "--rate", type=float_in(10, 2000), default=None, help="control rate (Hz, 10..2000; default from config, 1000)"
+    )
+    p.add_argument("--config", type=input_file, default=None, help="motion TOML: [limits] [separation] [bridge]")
+    p.add_argument("--layout", type=input_file, default=None, help="layout TOML (default: the shipped one)")
+    p.add_argument("--actual-every", type=int_in(1, 1000), default=4, help="publish hand/<id>/actual every N periods")
+    p.add_argument("--stats", type=output_file, default=None, help="write timing and tracking figures here on exit")
     p.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO priority")
-    p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
 
 
 def make_driver(name: str, side: str, start: tuple[float, float, float], period: float):

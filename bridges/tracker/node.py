@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
+from collections import Counter
 from typing import Any
 
 from bridges.tracker.sources.base import TrackerSource, World
+from papac_net.argtypes import float_in, identifier, input_file, port
 from papac_net.config import load_toml
 from papac_net.model import ModelParams
 from papac_net.nodes.node import Node, setup_logging
@@ -28,18 +29,18 @@ AGENT_STALE_S = 0.25
 
 def add_args(p: argparse.ArgumentParser) -> None:
     add_zenoh_args(p)
-    p.add_argument("--source", choices=("sim", "replay", "osc"), required=True)
-    p.add_argument("--actor", default="human", help="the tracked actor's id")
-    p.add_argument("--agent", default="papac", help="the agent the simulated human works with")
-    p.add_argument("--rate", type=float, default=120.0, help="sim: sample rate (Hz)")
+    p.add_argument("--source", choices=("sim", "replay", "osc"), required=True, help="where the hand samples come from")
+    p.add_argument("--actor", type=identifier, default="human", help="the tracked actor's id")
+    p.add_argument("--agent", type=identifier, default="papac", help="the agent the simulated human works with")
+    p.add_argument("--rate", type=float_in(1, 1000), default=120.0, help="sim: sample rate (Hz), 1..1000")
     p.add_argument("--seed", type=int, default=0, help="sim: seed")
-    p.add_argument("--params", type=Path, default=None, help="sim: model parameters TOML")
-    p.add_argument("--layout", type=Path, default=None, help="sim: layout TOML")
-    p.add_argument("--file", type=Path, default=None, help="replay: CSV with t_s, actor, x_m, y_m, z_m")
+    p.add_argument("--params", type=input_file, default=None, help="sim: model parameters TOML")
+    p.add_argument("--layout", type=input_file, default=None, help="sim: layout TOML")
+    p.add_argument("--file", type=input_file, default=None, help="replay: CSV with t_s, actor, x_m, y_m, z_m")
     p.add_argument("--loop", action="store_true", help="replay: start again at the end")
     p.add_argument("--osc-host", default="127.0.0.1", help="osc: address to listen on")
-    p.add_argument("--osc-port", type=int, default=9000, help="osc: UDP port")
-    p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument("--osc-port", type=port, default=9000, help="osc: UDP port")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
 
 
 def make_source(args: argparse.Namespace) -> TrackerSource:
@@ -59,7 +60,10 @@ def make_source(args: argparse.Namespace) -> TrackerSource:
             raise SystemExit(f"error: {e}") from None
     from bridges.tracker.sources.osc import OscSource
 
-    return OscSource(args.osc_host, args.osc_port, actors={args.actor})
+    try:
+        return OscSource(args.osc_host, args.osc_port, actors={args.actor})
+    except OSError as e:  # the port is taken, or the address is not this host's
+        raise SystemExit(f"error: --osc-host/--osc-port {args.osc_host}:{args.osc_port}: {e.strerror or e}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -87,6 +91,14 @@ def run(args: argparse.Namespace) -> int:
     node.watch_liveliness(c.alive_key(table, "agent", agent), on_agent_alive)
     pubs = {args.actor: node.outbox(c.Kind.TRACKER_HAND, c.tracker_hand_key(table, args.actor))}
     node.log.info("tracker bridge: source %s for actor %s", source.name, args.actor)
+    if source.name == "osc":
+        node.log.info(
+            "osc: listening on udp %s for /papac/%s/hand with 3 floats x y z (m) or 6 with vx vy vz (m/s), "
+            "table frame (docs/keys.md)",
+            source.input_key.removeprefix("osc/"),
+            args.actor,
+        )
+    reported: Counter[str] = Counter()
     next_t = time.monotonic()
     try:
         while not node.stopping.is_set():
@@ -101,6 +113,9 @@ def run(args: argparse.Namespace) -> int:
                 if s.vel is not None:
                     body["vel"] = list(s.vel)
                 out.send(**body)
+            for reason, n in (source.rejected - reported).items():  # new rejections since the last loop
+                node.inbox.reject(source.name, source.input_key, reason, reason=reason, n=n)
+                reported[reason] += n
             node.publish_status(now)
             if getattr(source, "finished", False):
                 node.log.info("replay finished")

@@ -29,9 +29,9 @@ import socket
 import sys
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
+from papac_net.argtypes import float_in, identifier, input_file, output_dir, port
 from papac_net.config import load_toml
 from papac_net.model import Goal, HandAgent, ModelParams, Perception, Seat
 from papac_net.model.keepout import KeepOut
@@ -57,27 +57,32 @@ STATE_PERIOD_S = 1 / 30
 
 def add_args(p: argparse.ArgumentParser) -> None:
     add_zenoh_args(p)
-    p.add_argument("--id", default="papac", help="this agent's id (its actor name in the task)")
-    p.add_argument("--actor", default="human", help="the co-actor's tracker id")
-    p.add_argument("--rate", type=float, default=120.0, help="setpoint rate (Hz), up to 1000")
+    p.add_argument("--id", type=identifier, default="papac", help="this agent's id (its actor name in the task)")
+    p.add_argument("--actor", type=identifier, default="human", help="the co-actor's tracker id")
+    p.add_argument("--rate", type=float_in(1, 1000), default=120.0, help="setpoint rate (Hz), 1..1000")
     p.add_argument(
         "--trigger",
         choices=("rate", "sample"),
         default="rate",
         help="also publish on every co-actor sample (sample) or only at the rate",
     )
-    p.add_argument("--stale", type=float, default=0.25, help="co-actor sample older than this is unknown (s)")
-    p.add_argument("--params", type=Path, default=None)
-    p.add_argument("--layout", type=Path, default=None)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--stale",
+        type=float_in(0, 60, lo_open=True),
+        default=0.25,
+        help="co-actor sample older than this is unknown (s)",
+    )
+    p.add_argument("--params", type=input_file, default=None, help="model parameters TOML (default: built in)")
+    p.add_argument("--layout", type=input_file, default=None, help="layout TOML (default: the shipped one)")
+    p.add_argument("--seed", type=int, default=0, help="seed of PAPAc's noise and resting spots")
     p.add_argument(
         "--bridged",
         action="store_true",
         help="a motion bridge moves the hand: follow its hand/<id>/actual and bridge/<id>/state",
     )
-    p.add_argument("--log-dir", type=Path, default=None, help="append sub-movements here (JSON lines)")
-    p.add_argument("--udp-echo", type=int, default=None, help="echo UDP on 127.0.0.1:PORT (latency floor)")
-    p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument("--log-dir", type=output_dir, default=None, help="append sub-movements here (JSON lines)")
+    p.add_argument("--udp-echo", type=port, default=None, help="echo UDP on 127.0.0.1:PORT (latency floor)")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
 
 
 def udp_echo(port: int, stop: threading.Event) -> None:
@@ -230,8 +235,6 @@ class AgentLoop:
 
 def run(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
-    if not 1.0 <= args.rate <= 1000.0:
-        raise SystemExit("error: --rate must be within 1..1000 Hz")
     params = load_toml(ModelParams, args.params)
     layout = load_task_config(args.layout).layout
     node = Node(args, "agent", args.id)

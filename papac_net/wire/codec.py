@@ -450,13 +450,13 @@ class _Counts:
         self._last_log: dict[str, float] = {}
         self._suppressed: dict[str, int] = {}
 
-    def add(self, key: str, reason: str, what: str, exc_info: BaseException | None = None) -> None:
+    def add(self, key: str, reason: str, what: str, exc_info: BaseException | None = None, n: int = 1) -> None:
         now = self._clock()
         with self._lock:
             # Bounded because a wildcard subscription lets any peer invent new keys.
             k = key if key in self.by_key or len(self.by_key) < self._max_keys else self.OTHER_KEYS
             reasons = self.by_key.setdefault(k, {})
-            reasons[reason] = reasons.get(reason, 0) + 1
+            reasons[reason] = reasons.get(reason, 0) + n
             last = self._last_log.get(k)
             if last is not None and now - last < self._interval:
                 self._suppressed[k] = self._suppressed.get(k, 0) + 1
@@ -554,13 +554,15 @@ class Inbox:
 
         return cb
 
-    def reject(self, kind: Kind | str, key: str, detail: str) -> None:
-        """Count a payload the contract accepts but its receiver cannot use (reason "value").
+    def reject(self, kind: Kind | str, key: str, detail: str, reason: str = "value", n: int = 1) -> None:
+        """Count ``n`` inputs the contract accepts but their receiver cannot use.
 
-        For checks that need more than one field (a zero-length direction, say): the
-        payload is dropped and counted like any other rejection.
+        For checks that need more than one field (a zero-length direction, say), and for
+        inputs that are not wire payloads at all (an OSC message: ``kind`` "osc", ``key``
+        where it came in, ``reason`` the source's): dropped and counted like any other
+        rejection, and logged at most once a second per key.
         """
-        self._rejected.add(key, "value", f"rejected payload ({kind}: {detail:.200})")
+        self._rejected.add(key, reason, f"rejected input ({kind}: {detail:.200})", n=n)
 
     def error(self, key: str, exc: BaseException) -> None:
         """Count (and rate-limit the log of) a receiver that raised on an accepted payload."""

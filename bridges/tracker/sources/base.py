@@ -9,6 +9,7 @@ see the world (the simulated human reacts to the disc and the agent's hand) get 
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -35,9 +36,20 @@ class World(TaskView):
 
 
 class TrackerSource(Protocol):
-    """A stream of hand samples.  ``poll`` never blocks and never raises on bad input."""
+    """A stream of hand samples.  ``poll`` never blocks and never raises on bad input.
+
+    ``rejected`` counts what the source dropped, by reason (the tracker bridge reports it
+    on its status key under :attr:`input_key`); a source that cannot receive bad input
+    leaves it empty.
+    """
 
     name: str
+    rejected: Counter[str]
+
+    @property
+    def input_key(self) -> str:
+        """Where the source's input comes in, for logs and status (``osc/127.0.0.1:9000``)."""
+        ...
 
     def poll(self, now: float, world: World) -> list[Sample]:
         """Samples due at monotonic time ``now`` (s)."""

@@ -35,6 +35,7 @@ class OscSource:
         disp.set_default_handler(self._on_message)
         self._server = ThreadingOSCUDPServer((host, port), disp)
         self.address = self._server.server_address  # the bound (host, port); port 0 picks one
+        self.input_key = f"osc/{self.address[0]}:{self.address[1]}"
         self._thread = threading.Thread(target=self._server.serve_forever, name="osc", daemon=True)
         self._thread.start()
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections import Counter
 from pathlib import Path
 
 from bridges.tracker.sources.base import Sample, World
@@ -24,7 +25,11 @@ class ReplaySource:
     def __init__(
         self, path: str | Path, actor: str | None = None, loop: bool = False, rename_to: str | None = None
     ) -> None:
-        """``actor``: replay only this actor's rows; ``rename_to``: publish them under this name."""
+        """``actor``: replay only this actor's rows; ``rename_to``: publish them under this name.
+
+        ValueError names the file, the line and what is wrong with it."""
+        self.rejected: Counter[str] = Counter()  # a bad file is refused whole, before the first sample
+        self.input_key = f"file/{Path(path).name}"
         self.rows: list[tuple[float, Sample]] = []
         with Path(path).open(newline="") as fh:
             reader = csv.DictReader(fh)
@@ -34,6 +39,11 @@ class ReplaySource:
             for i, row in enumerate(reader, start=2):
                 if actor is not None and row["actor"] != actor:
                     continue
+                if None in row.values():
+                    raise ValueError(
+                        f"{path}:{i}: short row, {len([v for v in row.values() if v is not None])} "
+                        f"of {len(row)} columns"
+                    )
                 try:
                     t = float(row["t_s"])
                     p = (float(row["x_m"]), float(row["y_m"]), float(row["z_m"]))

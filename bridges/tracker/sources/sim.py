@@ -8,6 +8,8 @@ says (``sides``) and re-draws its rest and pass locations at every new trial.
 
 from __future__ import annotations
 
+from collections import Counter
+
 from bridges.tracker.sources.base import Sample, World
 from papac_net.model import ModelParams, Perception, Seat, SimulatedHuman
 from papac_net.sim import fill_perception
@@ -18,8 +20,10 @@ class SimHumanSource:
     """A simulated person's right hand."""
 
     name = "sim"
+    input_key = "sim"
 
     def __init__(self, actor: str, params: ModelParams, layout: Layout, seed: int = 0, rate_hz: float = 120.0) -> None:
+        self.rejected: Counter[str] = Counter()  # a simulation has no bad input
         self.actor = actor
         self.layout = layout
         self.hand = SimulatedHuman(params.human, dt=params.dt, seed=seed)

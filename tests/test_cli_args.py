@@ -1,0 +1,47 @@
+"""Every bad command-line value is refused at parse time: one line naming the option and
+what is allowed, exit 2, no traceback, nothing started."""
+
+from __future__ import annotations
+
+import pytest
+
+from papac_net import cli
+
+BAD = [
+    # (argv, the option named, a word of the reason)
+    (["sim", "--trials", "-3"], "--trials", ">= 1"),
+    (["sim", "--trials", "0"], "--trials", ">= 1"),
+    (["sim", "--trials", "many"], "--trials", "integer"),
+    (["sim", "--params", "no-such-params.toml"], "--params", "no readable file"),
+    (["sim", "--out", "/proc/nope/out"], "--out", "cannot write"),
+    (["fidelity", "--seeds", "0"], "--seeds", ">= 1"),
+    (["fidelity", "--workers", "0"], "--workers", ">= 1"),
+    (["bench", "loop", "--seconds", "-1"], "--seconds", "> 0"),
+    (["bench", "latency", "--samples", "0"], "--samples", ">= 1"),
+    (["agent", "--id", "bad/id"], "--id", "[A-Za-z0-9_-]"),
+    (["agent", "--actor", "a b"], "--actor", "[A-Za-z0-9_-]"),
+    (["agent", "--rate", "0"], "--rate", ">= 1"),
+    (["agent", "--rate", "5000"], "--rate", "<= 1000"),
+    (["agent", "--stale", "-1"], "--stale", "> 0"),
+    (["agent", "--stale", "nan"], "--stale", "> 0"),
+    (["agent", "--udp-echo", "99999"], "--udp-echo", "<= 65535"),
+    (["agent", "--table", "a/b"], "--table", "[A-Za-z0-9_-]"),
+    (["tracker-bridge", "--source", "sim", "--rate", "0"], "--rate", ">= 1"),
+    (["tracker-bridge", "--source", "osc", "--osc-port", "99999"], "--osc-port", "<= 65535"),
+    (["tracker-bridge", "--source", "replay", "--file", "no-such.csv"], "--file", "no readable file"),
+    (["tracker-bridge", "--source", "sim", "--actor", "x*"], "--actor", "[A-Za-z0-9_-]"),
+    (["motion-bridge", "--rate", "0"], "--rate", ">= 10"),
+    (["motion-bridge", "--actual-every", "0"], "--actual-every", ">= 1"),
+    (["motion-bridge", "--id", "$x"], "--id", "[A-Za-z0-9_-]"),
+]
+
+
+@pytest.mark.parametrize("argv,option,reason", BAD, ids=[" ".join(b[0]) for b in BAD])
+def test_a_bad_value_is_refused_by_name(argv, option, reason, capsys):
+    with pytest.raises(SystemExit) as ei:
+        cli.main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert ei.value.code == 2
+    assert "Traceback" not in "\n".join(err)
+    last = err[-1]
+    assert f"argument {option}" in last and reason in last, last
