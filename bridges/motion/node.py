@@ -32,9 +32,9 @@ from typing import Any
 
 from bridges.motion.bench import percentile
 from bridges.motion.bridge import BridgeCore, Command, Mode
-from bridges.motion.drivers.avatar import AvatarDriver
-from bridges.motion.drivers.base import Driver
+from bridges.motion.drivers.base import Driver, DriverError
 from bridges.motion.vec import Vec3
+from papac_net import plugins
 from papac_net.argtypes import float_in, identifier, input_file, int_in, output_file
 from papac_net.config import load_toml
 from papac_net.nodes.node import Node, setup_logging
@@ -53,7 +53,20 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_zenoh_args(p)
     p.add_argument("--id", type=identifier, default="papac", help="the agent whose hand this bridge moves")
     p.add_argument("--actor", type=identifier, default="human", help="the human whose hand is tracked (separation)")
-    p.add_argument("--driver", choices=("avatar", "sim-arm"), default="avatar", help="what the commands drive")
+    p.add_argument(
+        "--driver",
+        choices=plugins.names("papac.drivers"),
+        default="avatar",
+        help="what the commands drive (installed driver plug-ins)",
+    )
+    p.add_argument(
+        "--driver-option",
+        type=_driver_option,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an option for the driver plug-in (e.g. a robot's address), repeatable",
+    )
     p.add_argument(
         "--rate", type=float_in(10, 2000), default=None, help="control rate (Hz, 10..2000; default from config, 1000)"
     )
@@ -65,12 +78,17 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
 
 
-def make_driver(name: str, side: str, start: tuple[float, float, float], period: float):
-    if name == "avatar":
-        return AvatarDriver(start, period)
-    from bridges.motion.drivers.sim_arm import SimArm
+def make_driver(name: str, side: str, start: tuple[float, float, float], period: float, options: dict[str, str]):
+    """The driver plug-in ``name`` (entry point group ``papac.drivers``: a callable
+    ``make(side, start, period_s, options) -> Driver``; docs/drivers.md)."""
+    return plugins.load("papac.drivers", name)(side, start, period, options)
 
-    return SimArm(side=side, period_s=period, start=start)
+
+def _driver_option(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"must be KEY=VALUE, got {text!r}")
+    return key, value
 
 
 class Pacer:
@@ -273,6 +291,13 @@ def run(args: argparse.Namespace) -> int:
     rate = cfg.bridge.rate_hz
     period = 1.0 / rate
     layout = load_task_config(args.layout).layout
+    try:  # a driver that cannot start (bad option, arm unreachable) ends here, by name, before the network
+        first_driver = make_driver(
+            args.driver, "A", (*layout.side("A").rest_centre, 0.0), period, dict(args.driver_option)
+        )
+        first_driver.start()
+    except (ValueError, OSError, DriverError) as e:
+        raise SystemExit(f"error: --driver {args.driver}: {e}") from None
     node = Node(args, "bridge", args.id)
     me, human, table = node.id, c.validate_id(args.actor, "actor"), args.table
     view = TaskView()
@@ -281,12 +306,11 @@ def run(args: argparse.Namespace) -> int:
         return (*layout.side(side).rest_centre, 0.0)
 
     def new_driver(side: str) -> Driver:
-        return make_driver(args.driver, side, rest_start(side), period)
+        return make_driver(args.driver, side, rest_start(side), period, dict(args.driver_option))
 
     side = "A"
     core = BridgeCore(cfg.limits, cfg.separation, cfg.bridge, rest_start(side))
-    driver = new_driver(side)
-    driver.start()
+    driver = first_driver
     outboxes = (
         node.outbox(c.Kind.BRIDGE_COMMAND, c.bridge_command_key(table, me)),
         node.outbox(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me)),

@@ -15,11 +15,9 @@ from collections import Counter
 from typing import Any
 
 from bridges.tracker.sources.base import TrackerSource, World
-from papac_net.argtypes import float_in, identifier, input_file, port
-from papac_net.config import load_toml
-from papac_net.model import ModelParams
+from papac_net import plugins
+from papac_net.argtypes import identifier
 from papac_net.nodes.node import Node, setup_logging
-from papac_net.task import load_task_config
 from papac_net.wire import contract as c
 from papac_net.wire.session import add_zenoh_args
 
@@ -29,41 +27,26 @@ AGENT_STALE_S = 0.25
 
 def add_args(p: argparse.ArgumentParser) -> None:
     add_zenoh_args(p)
-    p.add_argument("--source", choices=("sim", "replay", "osc"), required=True, help="where the hand samples come from")
+    names = plugins.names("papac.tracker_sources")
+    p.add_argument(
+        "--source", choices=names, required=True, help="where the hand samples come from (tracker-source plug-ins)"
+    )
     p.add_argument("--actor", type=identifier, default="human", help="the tracked actor's id")
     p.add_argument("--agent", type=identifier, default="papac", help="the agent the simulated human works with")
-    p.add_argument("--rate", type=float_in(1, 1000), default=120.0, help="sim: sample rate (Hz), 1..1000")
-    p.add_argument("--seed", type=int, default=0, help="sim: seed")
-    p.add_argument("--params", type=input_file, default=None, help="sim: model parameters TOML")
-    p.add_argument("--layout", type=input_file, default=None, help="sim: layout TOML")
-    p.add_argument("--file", type=input_file, default=None, help="replay: CSV with t_s, actor, x_m, y_m, z_m")
-    p.add_argument("--loop", action="store_true", help="replay: start again at the end")
-    p.add_argument("--osc-host", default="127.0.0.1", help="osc: address to listen on")
-    p.add_argument("--osc-port", type=port, default=9000, help="osc: UDP port")
     p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
+    for name in names:  # each source adds its own options
+        add = getattr(plugins.load("papac.tracker_sources", name), "add_args", None)
+        if add is not None:
+            add(p.add_argument_group(f"source {name}"))
 
 
 def make_source(args: argparse.Namespace) -> TrackerSource:
-    if args.source == "sim":
-        from bridges.tracker.sources.sim import SimHumanSource
-
-        params = load_toml(ModelParams, args.params)
-        return SimHumanSource(args.actor, params, load_task_config(args.layout).layout, args.seed, args.rate)
-    if args.source == "replay":
-        from bridges.tracker.sources.replay import ReplaySource
-
-        if args.file is None:
-            raise SystemExit("error: --source replay needs --file")
-        try:
-            return ReplaySource(args.file, actor=args.actor, loop=args.loop)
-        except (OSError, ValueError) as e:
-            raise SystemExit(f"error: {e}") from None
-    from bridges.tracker.sources.osc import OscSource
-
+    """The tracker-source plug-in ``--source`` (entry point group ``papac.tracker_sources``:
+    a module with ``make(args) -> TrackerSource`` and optionally ``add_args(group)``)."""
     try:
-        return OscSource(args.osc_host, args.osc_port, actors={args.actor})
-    except OSError as e:  # the port is taken, or the address is not this host's
-        raise SystemExit(f"error: --osc-host/--osc-port {args.osc_host}:{args.osc_port}: {e.strerror or e}") from None
+        return plugins.load("papac.tracker_sources", args.source).make(args)
+    except (OSError, ValueError) as e:  # a bad file, a port in use: by name, no traceback
+        raise SystemExit(f"error: --source {args.source}: {e}") from None
 
 
 def run(args: argparse.Namespace) -> int:

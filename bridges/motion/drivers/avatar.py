@@ -40,3 +40,10 @@ class AvatarDriver:
 
     def stop(self) -> None:
         self._running = False
+
+
+def make(side: str, start: Vec3, period_s: float, options: dict[str, str]) -> AvatarDriver:
+    """The ``papac.drivers`` plug-in ``avatar`` (no options)."""
+    if options:
+        raise ValueError(f"the avatar driver takes no options, got {sorted(options)}")
+    return AvatarDriver(start, period_s)

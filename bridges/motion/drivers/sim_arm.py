@@ -327,3 +327,10 @@ class SimArm:
                 g += _TWO_PI
             goal[i] = g
         return goal
+
+
+def make(side: str, start: tuple[float, float, float], period_s: float, options: dict[str, str]) -> SimArm:
+    """The ``papac.drivers`` plug-in ``sim-arm`` (no options)."""
+    if options:
+        raise ValueError(f"the sim-arm driver takes no options, got {sorted(options)}")
+    return SimArm(side=side, period_s=period_s, start=start)

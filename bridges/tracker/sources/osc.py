@@ -8,6 +8,7 @@ is dropped and counted in :attr:`OscSource.rejected`; it never stops the server.
 
 from __future__ import annotations
 
+import argparse
 import math
 import re
 import threading
@@ -17,6 +18,7 @@ from pythonosc.dispatcher import Dispatcher
 from pythonosc.osc_server import ThreadingOSCUDPServer
 
 from bridges.tracker.sources.base import Sample, World
+from papac_net.argtypes import port
 
 _ADDRESS = re.compile(r"^/papac/([A-Za-z0-9_-]{1,64})/hand$")
 _MAX_ABS = 10.0  # m or m/s; anything larger is not a hand on a table
@@ -74,3 +76,17 @@ class OscSource:
         if self._thread.is_alive():
             self._server.shutdown()
         self._server.server_close()
+
+
+def add_args(g: argparse._ArgumentGroup) -> None:
+    """``--source osc`` options."""
+    g.add_argument("--osc-host", default="127.0.0.1", help="osc: address to listen on (default loopback)")
+    g.add_argument("--osc-port", type=port, default=9000, help="osc: UDP port")
+
+
+def make(args: argparse.Namespace) -> OscSource:
+    """The ``papac.tracker_sources`` plug-in ``osc``: a VR engine or mocap tool over OSC."""
+    try:
+        return OscSource(args.osc_host, args.osc_port, actors={args.actor})
+    except OSError as e:  # the port is taken, or the address is not this host's
+        raise OSError(f"--osc-host/--osc-port {args.osc_host}:{args.osc_port}: {e.strerror or e}") from None

@@ -7,12 +7,14 @@ column).  Rows must be in time order per file; the first row's time is the start
 
 from __future__ import annotations
 
+import argparse
 import csv
 import math
 from collections import Counter
 from pathlib import Path
 
 from bridges.tracker.sources.base import Sample, World
+from papac_net.argtypes import input_file
 
 REQUIRED = ("t_s", "actor", "x_m", "y_m", "z_m")
 
@@ -79,3 +81,16 @@ class ReplaySource:
 
     def close(self) -> None:
         pass
+
+
+def add_args(g: argparse._ArgumentGroup) -> None:
+    """``--source replay`` options."""
+    g.add_argument("--file", type=input_file, default=None, help="replay: CSV with t_s, actor, x_m, y_m, z_m")
+    g.add_argument("--loop", action="store_true", help="replay: start again at the end")
+
+
+def make(args: argparse.Namespace) -> ReplaySource:
+    """The ``papac.tracker_sources`` plug-in ``replay``: a recorded CSV, in its own time."""
+    if args.file is None:
+        raise ValueError("needs --file")
+    return ReplaySource(args.file, actor=args.actor, loop=args.loop)

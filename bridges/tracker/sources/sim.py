@@ -8,12 +8,15 @@ says (``sides``) and re-draws its rest and pass locations at every new trial.
 
 from __future__ import annotations
 
+import argparse
 from collections import Counter
 
 from bridges.tracker.sources.base import Sample, World
+from papac_net.argtypes import float_in, input_file
+from papac_net.config import load_toml
 from papac_net.model import ModelParams, Perception, Seat, SimulatedHuman
 from papac_net.sim import fill_perception
-from papac_net.task import Layout
+from papac_net.task import Layout, load_task_config
 
 
 class SimHumanSource:
@@ -66,3 +69,17 @@ class SimHumanSource:
 
     def close(self) -> None:
         pass
+
+
+def add_args(g: argparse._ArgumentGroup) -> None:
+    """``--source sim`` options."""
+    g.add_argument("--rate", type=float_in(1, 1000), default=120.0, help="sim: sample rate (Hz), 1..1000")
+    g.add_argument("--seed", type=int, default=0, help="sim: seed")
+    g.add_argument("--params", type=input_file, default=None, help="sim: model parameters TOML")
+    g.add_argument("--layout", type=input_file, default=None, help="sim: layout TOML")
+
+
+def make(args: argparse.Namespace) -> SimHumanSource:
+    """The ``papac.tracker_sources`` plug-in ``sim``: a simulated person."""
+    params = load_toml(ModelParams, args.params)
+    return SimHumanSource(args.actor, params, load_task_config(args.layout).layout, args.seed, args.rate)
