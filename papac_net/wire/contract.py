@@ -46,7 +46,7 @@ SMALL_MAX_BYTES = 4 * 1024
 LARGE_MAX_BYTES = 64 * 1024
 
 N_TARGETS = 5
-ROLES = ("task", "agent", "tracker", "bridge", "demo")
+ROLES = ("task", "agent", "tracker", "bridge", "demo", "viewer")
 SIDES = ("A", "B")
 
 
