@@ -340,7 +340,7 @@ def run(args: argparse.Namespace) -> int:
 
     node.subscribe(c.Kind.AGENT_SETPOINT, c.agent_setpoint_key(table, me), on_setpoint)
     node.subscribe(c.Kind.TRACKER_HAND, c.tracker_hand_key(table, human), on_human)
-    node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state)
+    node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state, waits_for="the task's state")
 
     gc.freeze()  # what exists now is never collected: shorter pauses in the loop
     sys.setswitchinterval(0.0002)  # hand the GIL over quickly between loop and callbacks

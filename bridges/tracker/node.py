@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     def on_agent_alive(key: str, alive: bool) -> None:
         world.agent_present = alive
 
-    node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state)
+    node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state, waits_for="the task's state")
     node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, agent), on_agent_hand)
     node.watch_liveliness(c.alive_key(table, "agent", agent), on_agent_alive)
     pubs = {args.actor: node.outbox(c.Kind.TRACKER_HAND, c.tracker_hand_key(table, args.actor))}

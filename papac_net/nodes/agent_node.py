@@ -269,7 +269,7 @@ def run(args: argparse.Namespace) -> int:
             inp.present = alive
         node.log.info("co-actor %s %s", co_id, "present" if alive else "gone: working alone")
 
-    node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state)
+    node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state, waits_for="the task's state")
     node.subscribe(c.Kind.TRACKER_HAND, c.tracker_hand_key(table, co_id), on_hand)
     node.watch_liveliness(c.alive_key(table, "tracker", co_id), on_alive)
     if args.bridged:

@@ -26,8 +26,18 @@ def setup_logging(verbose: bool = False) -> None:
     )
 
 
+#: How often a node waiting for something says so (s).
+WAIT_LOG_S = 5.0
+
+
 class Node:
-    """A Zenoh peer playing one ``role`` under one ``id`` on one table."""
+    """A Zenoh peer playing one ``role`` under one ``id`` on one table.
+
+    It says what it does: the session's endpoints when it opens, every other node of the
+    table as it appears and vanishes (their liveliness tokens), and every
+    :data:`WAIT_LOG_S` while it has no peer at all or has not yet heard what a
+    subscription ``waits_for``.
+    """
 
     def __init__(self, args: argparse.Namespace, role: str, id: str) -> None:
         self.table, self.role, self.id = args.table, role, c.validate_id(id, "id")
@@ -40,6 +50,12 @@ class Node:
         self._token = self.session.liveliness().declare_token(c.alive_key(self.table, role, self.id))
         self._status = self.outbox(c.Kind.NODE_STATUS, c.node_status_key(self.table, role, self.id))
         self._next_status = 0.0
+        self._connect = list(getattr(args, "connect", None) or []) or ["the configured endpoints"]
+        self._waiting: dict[str, str] = {}  # key -> what the node waits for on it
+        self._next_wait_log = self.started + WAIT_LOG_S
+        self._me = c.alive_key(self.table, role, self.id)
+        self.watch_liveliness(c.key_pattern(c.Kind.ALIVE, self.table), self._on_node)
+        self.log.info("%s %s on table %s: up", role, self.id, self.table)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._on_signal)
 
@@ -54,11 +70,38 @@ class Node:
         self._subs.append(pub)
         return Outbox(kind, pub.put)
 
-    def subscribe(self, kind: c.Kind, key_expr: str, on_message: Callable[[str, Any], None]) -> None:
+    def subscribe(
+        self, kind: c.Kind, key_expr: str, on_message: Callable[[str, Any], None], waits_for: str | None = None
+    ) -> None:
         """Strictly decoded subscription: ``on_message(key, msg)`` gets the kind's typed
         message; rejects are counted per key, never delivered; a raising ``on_message``
-        is counted in ``errors`` and logged, never fatal."""
+        is counted in ``errors`` and logged, never fatal.  ``waits_for`` (a concrete key):
+        what the node cannot work without, logged every few seconds until it arrives."""
         self._subs.append(self.session.declare_subscriber(key_expr, self.inbox.callback(kind, on_message)))
+        if waits_for is not None:
+            self._waiting[key_expr] = waits_for
+
+    def _on_node(self, key: str, alive: bool) -> None:
+        if key == self._me:
+            return
+        parsed = c.parse_key(key)
+        who = f"{parsed[1]['role']} {parsed[1]['id']}" if parsed else key
+        if alive:
+            self.log.info("%s is here", who)
+        else:
+            self.log.warning("%s is gone", who)
+
+    def _say_what_is_missing(self, now: float) -> None:
+        if now < self._next_wait_log:
+            return
+        self._next_wait_log = now + WAIT_LOG_S
+        if not any(True for _ in self.session.info.peers_zid()):
+            self.log.warning("no peer yet: still trying %s", ", ".join(self._connect))
+        for key, what in list(self._waiting.items()):
+            if self.inbox.age(key) is not None:
+                del self._waiting[key]
+            else:
+                self.log.info("waiting for %s (%s)", what, key)
 
     def watch_liveliness(self, key_expr: str, on_change: Callable[[str, bool], None]) -> None:
         """Call ``on_change(key, alive)`` as tokens matching ``key_expr`` come and go."""
@@ -73,6 +116,7 @@ class Node:
         if now < self._next_status:
             return
         self._next_status = now + 1.0
+        self._say_what_is_missing(now)
         self._status.send(
             accepted=self.inbox.accepted_counts(),
             rejected=self.inbox.rejected_counts(),
