@@ -5,7 +5,11 @@ processes talking Zenoh on loopback (the task listens on a free port, the others
 connect to it), shows progress from the task's trial records, and prints the same
 results table and JSON summary as ``papac sim``.  Ctrl-C stops every child cleanly.  A
 child that dies is reported; without ``--restart`` the demo then stops the others and
-exits non-zero, with it the child is started again (up to ``--max-restarts`` times).
+exits non-zero, with it the child is started again (up to ``--max-restarts`` times); a
+restarted task resumes the session from its records (docs/sessions.md).  The run folder
+gets ``session.json``, ``layout.toml`` and ``params.toml`` (what ran, with what).
+``--record FILE`` adds a recorder child (``papac record``), supervised like the others
+and stopped last.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from papac_net.model import SubMovement
-from papac_net.nodes.task_node import record_from_json
+from papac_net.nodes.task_node import add_study_args, read_trials
 from papac_net.plugins import load
 from papac_net.sim import AGENT, SimResult, summarise
 
@@ -73,13 +77,8 @@ def papac_argv(*args: str) -> list[str]:
 
 
 def read_records(path: Path) -> list:
-    if not path.exists():
-        return []
-    out = []
-    for line in path.read_text(encoding="utf-8").splitlines():
-        if line.strip():
-            out.append(record_from_json(line))
-    return out
+    """The trial records in the task's records file (its header and markers skipped)."""
+    return read_trials(path)
 
 
 def read_submovements(path: Path) -> list[SubMovement]:
@@ -106,9 +105,13 @@ def build_children(args: argparse.Namespace, run_dir: Path, port: int) -> list[C
         AGENT_ID,
         "--actor",
         HUMAN_ID,
+        "--no-session-file",
     ]
     if args.trials is not None:
         task += ["--trials", str(args.trials)]
+    for name in ("participant", "condition"):
+        if getattr(args, name, None) is not None:
+            task += [f"--{name}", getattr(args, name)]
     agent = [
         "agent",
         *common,
@@ -171,7 +174,30 @@ def build_children(args: argparse.Namespace, run_dir: Path, port: int) -> list[C
         if args.layout is not None:
             bridge += ["--layout", str(args.layout)]
         nodes.append(("bridge", bridge))
+    if getattr(args, "record", None) is not None:
+        # Supervised like the others; run() stops it last, so it hears everything said.
+        nodes.append(("recorder", ["record", *common, "--out", str(args.record), "--connect", connect]))
     return [Child(name, papac_argv(*argv), run_dir / f"{name}.log") for name, argv in nodes]
+
+
+def write_run_info(args: argparse.Namespace, run_dir: Path) -> None:
+    """``session.json``, ``layout.toml`` and ``params.toml`` in the run folder."""
+    from papac_net.model import ModelParams
+    from papac_net.task.layout import default_layout_path
+    from papac_net.task.session_info import write_config_copy, write_session_json
+
+    write_config_copy(run_dir / "layout.toml", args.layout or default_layout_path(), None)
+    write_config_copy(run_dir / "params.toml", args.params, ModelParams())
+    write_session_json(
+        run_dir,
+        {
+            "records": "trials.jsonl",
+            "params_file": "params.toml",
+            "participant": args.participant,
+            "condition": args.condition,
+            "seed": args.seed,
+        },
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -182,8 +208,10 @@ def run(args: argparse.Namespace) -> int:
     total = args.trials if args.trials is not None else cfg.protocol.blocks * cfg.protocol.trials_per_block
     run_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="papac-demo-"))
     run_dir.mkdir(parents=True, exist_ok=True)
+    # A new demo run starts a new session; a restarted task child (below) resumes it.
     (run_dir / "trials.jsonl").unlink(missing_ok=True)
     (run_dir / f"submovements-{AGENT_ID}.jsonl").unlink(missing_ok=True)
+    write_run_info(args, run_dir)
     port = free_port()
     children = build_children(args, run_dir, port)
     by_name = {ch.name: ch for ch in children}
@@ -246,7 +274,8 @@ def run(args: argparse.Namespace) -> int:
                 failed = "timeout"
                 break
     finally:
-        for ch in reversed(children):
+        # The recorder (if any) last, so it sees everything the others said.
+        for ch in sorted(reversed(children), key=lambda ch: ch.name == "recorder"):
             ch.stop()
         if watch is not None:
             watch.close()
@@ -288,6 +317,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="end with one JSON line of figures")
     p.add_argument("--restart", action="store_true", help="restart children that die")
     p.add_argument("--max-restarts", type=int, default=5)
+    add_study_args(p)
+    p.add_argument(
+        "--record", type=Path, default=None, metavar="FILE", help="also run `papac record` into FILE (a child)"
+    )
     p.add_argument("--timeout", type=float, default=0.0, help="give up after this many seconds (0: never)")
     p.add_argument(
         "--driver",

@@ -166,8 +166,9 @@ def _movements(subs: list[SubMovement]) -> list[SubMovement]:
 
 
 def summarise(res: SimResult) -> dict[str, object]:
-    """The session's figures (the JSON summary of ``papac sim``)."""
-    recs = res.records
+    """The session's figures (the JSON summary of ``papac sim``); practice trials are
+    left out."""
+    recs = [r for r in res.records if not r.practice]
     agent, partner = res.actors
     done = [r for r in recs if r.completed]
     picked = [r for r in recs if r.first_picker is not None]

@@ -67,10 +67,12 @@ def wait_for(pred: Callable[[], Any], timeout: float, step: float = 0.02) -> Any
 
 
 def records(path: Path) -> list[dict]:
-    """The task's trial records (JSON lines); [] before the first."""
+    """The task's trial records (JSON lines; the header and markers, which carry a
+    ``record`` entry, skipped); [] before the first."""
     if not path.exists():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [d for d in lines if d.get("record", "trial") == "trial"]
 
 
 # ---------------------------------------------------------------------------

@@ -105,6 +105,13 @@ class Protocol:
 
     blocks: int = param(2, "1", "paper: 2 experimental blocks", "positive", "number of blocks")
     trials_per_block: int = param(150, "1", "paper: 150 (30 per target)", "positive", "trials in each block")
+    practice_trials: int = param(
+        0,
+        "1",
+        "ours: the paper reports none",
+        "nonneg",
+        "practice trials before the first block (recorded, marked practice, left out of the figures)",
+    )
     switch_sides: bool = param(
         True, "", "paper: sides switch after the first block", doc="swap the actors' sides between blocks"
     )

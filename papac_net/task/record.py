@@ -23,6 +23,10 @@ CSV_FIELDS = (
     "t_first_pick_s",
     "t_end_s",
     "duration_s",
+    "practice",
+    "retry",
+    "t_start_utc",
+    "t_end_utc",
 )
 
 
@@ -44,6 +48,10 @@ class TrialRecord:
     completed_by: str | None = None
     t_end: float | None = None
     paths: dict[str, list[tuple[float, float, float, float]]] = field(default_factory=dict)
+    practice: bool = False  # a practice trial: recorded, left out of the figures
+    retry: bool = False  # run again after the session was interrupted during it
+    t_start_utc: str | None = None  # wall clock, ISO 8601 UTC (set by the task node)
+    t_end_utc: str | None = None
 
     @property
     def duration(self) -> float | None:
@@ -68,6 +76,10 @@ class TrialRecord:
             "t_first_pick_s": "" if self.t_first_pick is None else round(self.t_first_pick, 4),
             "t_end_s": "" if self.t_end is None else round(self.t_end, 4),
             "duration_s": "" if self.duration is None else round(self.duration, 4),
+            "practice": int(self.practice),
+            "retry": int(self.retry),
+            "t_start_utc": self.t_start_utc or "",
+            "t_end_utc": self.t_end_utc or "",
         }
 
 

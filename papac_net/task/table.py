@@ -15,6 +15,12 @@ actor's hand position, applies the rules and returns what happened.
 - The trial completes when the disc's centre is within ``target_radius`` of its target.
 - Targets are balanced and shuffled within each block; sides switch between blocks.
 - A trial running longer than ``max_trial_s`` is abandoned (recorded incomplete).
+- ``practice_trials`` practice trials come first (block 0, balanced targets of their
+  own), recorded and marked ``practice``.
+
+The randomised session (targets, blocks, disc positions) is :func:`session_plan`, a pure
+function of the protocol, the trial count and the seed, so a session resumed at trial
+``k`` (``Task(..., start_at=k)``) runs exactly the trials it would have run.
 """
 
 from __future__ import annotations
@@ -60,6 +66,43 @@ def balanced_targets(n: int, n_targets: int, rng: random.Random) -> list[int]:
     return seq
 
 
+@dataclass(frozen=True, slots=True)
+class SessionPlan:
+    """Every trial of a session, decided up front: ``schedule[i]`` is trial ``i``'s
+    (block, target index), ``disc_y[i]`` its disc's y (m); the first ``practice`` trials
+    are practice trials."""
+
+    schedule: tuple[tuple[int, int], ...]
+    disc_y: tuple[float, ...]
+    practice: int
+
+
+def session_plan(layout: Layout, protocol: Protocol, trials: int | None = None, seed: int = 0) -> SessionPlan:
+    """The randomised trial sequence for ``trials`` experimental trials (default: the
+    protocol's ``blocks * trials_per_block``) after the protocol's practice trials.
+
+    Pure: the same arguments give the same plan, whatever trial a session starts at."""
+    rng = random.Random(seed)
+    total = protocol.blocks * protocol.trials_per_block if trials is None else trials
+    n_targets = len(layout.target_y)
+    experimental: list[tuple[int, int]] = []
+    for b, n in enumerate(block_sizes(total, protocol.blocks)):
+        experimental += [(b, tgt) for tgt in balanced_targets(n, n_targets, rng)]
+    # Drawn after the experimental ones, so that no practice leaves the sequence unchanged.
+    practice = [(0, tgt) for tgt in balanced_targets(protocol.practice_trials, n_targets, rng)]
+    schedule = practice + experimental
+    lo, hi = layout.disc_y_range
+    disc_y = tuple(rng.uniform(lo, hi) for _ in schedule)
+    return SessionPlan(tuple(schedule), disc_y, len(practice))
+
+
+def sides_at(actors: tuple[str, str], protocol: Protocol, block: int) -> dict[str, str]:
+    """Which side each actor stands on in ``block`` (the first actor starts on A)."""
+    a, b = actors
+    swapped = protocol.switch_sides and block > 0 and block % 2 == 1
+    return {a: "B", b: "A"} if swapped else {a: "A", b: "B"}
+
+
 class Task:
     """The authoritative table state for two actors."""
 
@@ -71,22 +114,31 @@ class Task:
         trials: int | None = None,
         seed: int = 0,
         path_dt: float = 0.01,
+        start_at: int = 0,
+        completed_before: int = 0,
+        retry_trial: int | None = None,
     ) -> None:
+        """``start_at``: the first trial to run (a resumed session; earlier trials are
+        recorded elsewhere, ``completed_before`` of them completed); ``retry_trial``: a
+        trial that was interrupted and is run again (its record is marked ``retry``)."""
         if len(actors) != 2 or actors[0] == actors[1]:
             raise ValueError("the task needs two distinct actor names")
         self.layout, self.protocol, self.actors = layout, protocol, actors
-        self.rng = random.Random(seed)
-        total = protocol.blocks * protocol.trials_per_block if trials is None else trials
-        self.schedule: list[tuple[int, int]] = []  # (block, target) per trial
-        for b, n in enumerate(block_sizes(total, protocol.blocks)):
-            self.schedule += [(b, tgt) for tgt in balanced_targets(n, len(layout.target_y), self.rng)]
+        plan = session_plan(layout, protocol, trials, seed)
+        self.schedule: list[tuple[int, int]] = list(plan.schedule)  # (block, target) per trial
+        self.disc_ys = plan.disc_y
+        self.practice_trials = plan.practice
         self.trials_total = len(self.schedule)
+        if not 0 <= start_at <= self.trials_total:
+            raise ValueError(f"start_at must be within 0..{self.trials_total}, got {start_at}")
         self.path_dt = path_dt
         self.records: list[TrialRecord] = []
-        self.sides: dict[str, str] = {actors[0]: "A", actors[1]: "B"}
+        self.completed_before = completed_before
+        self.retry_trial = retry_trial
         self.phase = "idle"  # idle | free | held | done
-        self.block = -1
-        self.trial = -1  # index of the current (or last) trial
+        self.trial = start_at - 1  # index of the current (or last) trial
+        self.block = self.schedule[start_at - 1][0] if start_at > 0 else -1
+        self.sides: dict[str, str] = sides_at(actors, protocol, max(self.block, 0))
         self.disc_x = self.disc_y = 0.0
         self.target_x = self.target_y = 0.0
         self.holder: str | None = None
@@ -104,7 +156,7 @@ class Task:
 
     @property
     def trials_completed(self) -> int:
-        return sum(1 for r in self.records if r.completed)
+        return self.completed_before + sum(1 for r in self.records if r.completed)
 
     @property
     def done(self) -> bool:
@@ -175,9 +227,7 @@ class Task:
         events: list[Event] = []
         block, target = self.schedule[self.trial + 1]
         if block != self.block:
-            if self.block >= 0 and self.protocol.switch_sides:
-                a, b = self.actors
-                self.sides = {a: self.sides[b], b: self.sides[a]}
+            self.sides = sides_at(self.actors, self.protocol, block)
             self.block = block
             events.append(Event("block_start", t, self.trial + 1))
             if self.protocol.block_pause_s > 0 and self.trial >= 0:
@@ -185,12 +235,14 @@ class Task:
                 self._t_idle_until = t + self.protocol.block_pause_s
                 return events
         self.trial += 1
-        lo, hi = self.layout.disc_y_range
-        self.disc_x, self.disc_y = self.layout.disc_x, self.rng.uniform(lo, hi)
+        self.disc_x, self.disc_y = self.layout.disc_x, self.disc_ys[self.trial]
         self.target_x, self.target_y = self.layout.target(target)
         self.holder, self.passed_by, self.received = None, None, False
         self.phase = "free"
-        self.records.append(TrialRecord(self.trial, block, target, self.disc_y, dict(self.sides), t))
+        rec = TrialRecord(self.trial, block, target, self.disc_y, dict(self.sides), t)
+        rec.practice = self.trial < self.practice_trials
+        rec.retry = self.trial == self.retry_trial
+        self.records.append(rec)
         self._next_path_t = t
         events.append(Event("trial_start", t, self.trial, None, self.disc_x, self.disc_y))
         return events

@@ -187,6 +187,7 @@ class Kind(StrEnum):
     TASK_STATE = "task_state"
     TASK_LAYOUT = "task_layout"
     TASK_EVENTS = "task_events"
+    TASK_CONTROL = "task_control"
     AGENT_SETPOINT = "agent_setpoint"
     AGENT_STATE = "agent_state"
     HAND_ACTUAL = "hand_actual"
@@ -308,12 +309,46 @@ REGISTRY: dict[Kind, KeySpec] = {
             (
                 Field(
                     "kind",
-                    Choice(("block_start", "trial_start", "pick", "pass", "complete", "abandon", "session_end")),
-                    "what happened",
+                    Choice(
+                        (
+                            "block_start",
+                            "trial_start",
+                            "pick",
+                            "pass",
+                            "complete",
+                            "abandon",
+                            "session_end",
+                            "paused",
+                            "resumed",
+                            "aborted",
+                        )
+                    ),
+                    "what happened (paused, resumed, aborted: a task/control command obeyed)",
                 ),
                 Field("trial", Int(-1, INT32_MAX), "trial index it happened in"),
-                Field("actor", Ident(), "actor involved, nil if none", nullable=True),
+                Field(
+                    "actor",
+                    Ident(),
+                    "actor involved (for paused, resumed, aborted: the command's `by`), nil if none",
+                    nullable=True,
+                ),
                 Field("p", _pos(), "where (disc centre [x, y, z]), if it has a place", required=False),
+            ),
+        ),
+        KeySpec(
+            Kind.TASK_CONTROL,
+            "papac/<table>/task/control",
+            "pub/sub",
+            "experimenter (papac ctl, the web view)",
+            "on command",
+            "An experimenter's command to the task node, obeyed between trials (a running trial "
+            "finishes first) and acknowledged on task/events with the command's `by` as actor.",
+            (
+                Field("command", Choice(("pause", "resume", "abort")), "what to do"),
+                Field("by", Ident(), "who sends it (echoed in the acknowledgement)"),
+                Field(
+                    "note", Text(256), 'why, for the task\'s log (e.g. "participant asked for a break")', required=False
+                ),
             ),
         ),
         KeySpec(
@@ -510,6 +545,11 @@ def task_layout_key(table: str) -> str:
 def task_events_key(table: str) -> str:
     """``papac/<table>/task/events``."""
     return key_for(Kind.TASK_EVENTS, table)
+
+
+def task_control_key(table: str) -> str:
+    """``papac/<table>/task/control``."""
+    return key_for(Kind.TASK_CONTROL, table)
 
 
 def agent_setpoint_key(table: str, id: str) -> str:
