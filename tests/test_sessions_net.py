@@ -31,7 +31,14 @@ def start_loop(procs, rec, trials=5, seed=5):
 
 
 def journal_lines(rec):
-    return [json.loads(x) for x in rec.read_text().splitlines() if x.strip()]
+    """Every complete line of the records file (a line being written is left out)."""
+    out = []
+    for x in rec.read_text().splitlines() if rec.exists() else []:
+        try:
+            out.append(json.loads(x))
+        except ValueError:
+            pass
+    return out
 
 
 def assert_each_trial_once(rec, trials):
