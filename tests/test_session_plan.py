@@ -109,3 +109,18 @@ def test_defaults_written_out_as_toml_load_back_equal(tmp_path):
         p = tmp_path / "x.toml"
         p.write_text(to_toml(obj))
         assert load_toml(cls, p) == obj
+
+
+def test_abort_ends_the_session_between_trials_only():
+    t = Task(Layout(), PROTO, (A, B), trials=6, seed=4)
+    t.step(0.0, AWAY)  # trial 0 starts
+    with pytest.raises(RuntimeError):
+        t.abort(0.01)
+    now = 0.0
+    while t.phase != "idle":
+        now += 0.05
+        t.step(now, AWAY)
+        assert now < 5
+    ev = t.abort(now)
+    assert [e.kind for e in ev] == ["session_end"] and t.done and len(t.records) == 1
+    assert t.abort(now + 0.1) == [] and t.step(now + 0.2, AWAY) == []

@@ -269,12 +269,11 @@ def _serve(
                 events_out.send(kind=kind, trial=task.trial, actor=by)
                 node.log.info("%s by %s%s", kind, by, f": {note}" if note else "")
             between = task.phase == "idle"  # no trial running: commands take effect now
-            events = []
+            events: list[Any] = []
             if between and control.aborted:
                 node.log.info("session aborted after %d trials", task.trial + 1)
                 end_reason = "aborted"
-                events_out.send(kind="session_end", trial=task.trial, actor=None)
-                task.phase = "done"
+                events = task.abort(now)
             elif not started:
                 if len(fresh) == len(actors):
                     started = True

@@ -215,6 +215,15 @@ class Task:
             events.append(Event("session_end", t, self.trial))
         return events
 
+    def abort(self, t: float) -> list[Event]:
+        """End the session now, between trials (an experimenter's abort); its events."""
+        if self.phase in ("free", "held"):
+            raise RuntimeError("abort between trials only: a trial is running")
+        if self.phase == "done":
+            return []
+        self.phase = "done"
+        return [Event("session_end", t, self.trial)]
+
     def _end_trial(self, t: float) -> None:
         self.holder, self.passed_by, self.received = None, None, False
         self.phase = "done" if self.trial + 1 >= self.trials_total else "idle"
