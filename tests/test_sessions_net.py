@@ -211,32 +211,48 @@ def test_ctl_without_a_task_is_not_acknowledged(procs, tmp_path):
     assert out.returncode == 1 and "no acknowledgement" in out.stdout
 
 
+def _pid(run, name):
+    """The child's pid from the demo's pids.json (None while the demo rewrites it)."""
+    try:
+        return json.loads((run / "pids.json").read_text())[name]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
 def test_demo_restart_resumes_after_its_task_agent_and_tracker_children_die(tmp_path, watch):
     run = tmp_path / "run"
     watch.add_dir(run)
     cmd = [sys.executable, "-m", "papac_net.cli", "demo", "--trials", "6", "--seed", "4", "--out", str(run)]
     cmd += ["--restart", "--json", "--timeout", "400", "--participant", "P03", "--condition", "C1"]
-    demo = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err_path = tmp_path / "demo.stderr"
     rec = run / "trials.jsonl"
-    try:
-        for name, after in (("task", 1), ("agent", 2), ("tracker", 3)):
-            assert wait_for(lambda a=after: len(records(rec)) >= a, 150), name
-            if name == "task":  # mid-trial: the next start marker is written
-                assert wait_for(lambda: journal_lines(rec)[-1].get("record") == "start", 30)
-            pid = json.loads((run / "pids.json").read_text())[name]
-            subprocess.run(["kill", "-9", str(pid)], check=True)
-            time.sleep(0.5)
-        out, err = demo.communicate(timeout=420)
-    finally:
-        if demo.poll() is None:
-            demo.kill()
-            demo.communicate()
+
+    def why() -> str:
+        logs = "".join(f"\n--- {p.name}\n{p.read_text()[-1500:]}" for p in sorted(run.glob("*.log")))
+        return err_path.read_text()[-2000:] + logs
+
+    with err_path.open("w") as err_fh:
+        demo = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err_fh, text=True)
+        try:
+            for name, after in (("task", 1), ("agent", 2), ("tracker", 3)):
+                assert wait_for(lambda a=after: len(records(rec)) >= a, 150), (name, why())
+                if name == "task":  # mid-trial: the next start marker is written
+                    assert wait_for(lambda: journal_lines(rec)[-1].get("record") == "start", 30), why()
+                pid = wait_for(lambda n=name: _pid(run, n), 10)
+                subprocess.run(["kill", "-9", str(pid)], check=True)
+                time.sleep(0.5)
+            out, _ = demo.communicate(timeout=420)
+        finally:
+            if demo.poll() is None:
+                demo.kill()
+                demo.communicate()
+    err = err_path.read_text()
     watch.add_text("demo", out + err)
-    assert demo.returncode == 0, err[-3000:]
+    assert demo.returncode == 0, why()
     s = json.loads(out.strip().splitlines()[-1])
-    assert s["trials_completed"] == 6 and s["restarts"] == {"task": 1, "agent": 1, "tracker": 1}, s
+    assert s["trials_completed"] == 6 and s["restarts"] == {"task": 1, "agent": 1, "tracker": 1}, (s, why())
     trs = assert_each_trial_once(rec, 6)
-    assert sum(1 for r in trs if r["retry"]) == 1
+    assert sum(1 for r in trs if r["retry"]) == 1, trs
     h = journal_lines(rec)[0]
     assert (h["participant"], h["condition"]) == ("P03", "C1")
     info = json.loads((run / "session.json").read_text())
