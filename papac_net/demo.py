@@ -220,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
     if sys.stderr.isatty():
         from tqdm import tqdm
 
-        bar = tqdm(total=total, unit="trial", desc="papac demo", file=sys.stderr)
+        bar = tqdm(total=total + cfg.protocol.practice_trials, unit="trial", desc="papac demo", file=sys.stderr)
     interrupted = False
 
     def on_sigint(signum, frame):  # noqa: ANN001

@@ -65,7 +65,11 @@ def test_kill9_task_mid_trial_then_the_same_command_resumes(procs, tmp_path):
     procs.procs["task"].wait(10)
     time.sleep(1.0)
     assert procs.alive("agent") and procs.alive("tracker")
+    t_restart = time.monotonic()
     procs.start("task", *task_args(rec, 5), listen=True)
+    starts = lambda: [d for d in journal_lines(rec) if d.get("record") == "start" and d["trial"] == n]  # noqa: E731
+    assert wait_for(lambda: len(starts()) == 2, 60), procs.log("task")
+    print(f"resume: the interrupted trial starts again {time.monotonic() - t_restart:.2f} s after the restart")
     assert wait_for(lambda: procs.procs["task"].poll() is not None, 150), procs.log("task")
     assert procs.procs["task"].returncode == 0, procs.log("task")
     trs = assert_each_trial_once(rec, 5)
@@ -107,6 +111,10 @@ def test_another_sessions_file_is_refused_naming_what_differs(tmp_path, watch):
     assert rec.read_text() == before  # nothing lost
     out = run_task(*task_args(rec, 4, 5), "--participant", "P07", "--table", "refuse")
     assert out.returncode == 2 and "participant" in out.stderr
+    out = run_task(*task_args(rec, 4, 5), "--participant", "P 07/x", "--table", "refuse")
+    assert out.returncode == 2 and "identifier" in out.stderr and "Traceback" not in out.stderr
+    out = run_task(*task_args(rec, 5, 5), "--table", "refuse")
+    assert out.returncode == 2 and "differs in trials" in out.stderr
 
 
 def test_new_session_moves_the_old_file_aside(procs, tmp_path):
