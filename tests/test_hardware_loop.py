@@ -6,6 +6,8 @@ import math
 import subprocess
 import sys
 
+from netutil import records
+
 from bridges.motion.drivers.sim_arm import default_base_pose
 
 
@@ -56,14 +58,14 @@ def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch
     s = json.loads(out.stdout.strip().splitlines()[-1])
     assert s["trials_completed"] >= 30, s
     # Checked by the demo's own subscriber on bridge/<id>/command, independent of the bridge.
-    assert s["commands_checked"] > 30 * 1000
-    assert s["limit_violations"] == 0
-    assert s["separation_violations"] == 0
+    assert s["commands_checked"] > 30 * 1000, s
+    assert s["limit_violations"] == 0, s
+    assert s["separation_violations"] == 0, s
     assert s["min_separation_m"] is not None and s["tracking_error_p99_m"] is not None
     assert s["restarts"] == {"task": 0, "agent": 0, "tracker": 0, "bridge": 0}
     # The arm reports its keep-out and PAPAc goes round its base on the table side: the
     # measured hand never passes between the base and the edge (before the keep-out, a
     # fifth of straight paths between task points did).
-    trials = [json.loads(line) for line in (tmp_path / "run" / "trials.jsonl").read_text().splitlines()]
+    trials = records(tmp_path / "run" / "trials.jsonl")
     assert len(trials) >= 30
     assert sum(tail_crossings(r["paths"]["papac"], r["sides"]["papac"]) for r in trials) == 0
