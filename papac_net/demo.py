@@ -26,6 +26,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from papac_net import plugins
+from papac_net.argtypes import float_in, identifier, input_file, int_in, output_dir
 from papac_net.model import SubMovement
 from papac_net.nodes.task_node import add_study_args, read_trials
 from papac_net.plugins import load
@@ -308,24 +310,26 @@ def run(args: argparse.Namespace) -> int:
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--trials", type=int, default=None, help="trials in all (default: the protocol's 2 x 150)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--table", default="demo")
-    p.add_argument("--layout", type=Path, default=None)
-    p.add_argument("--params", type=Path, default=None)
-    p.add_argument("--out", type=Path, default=None, help="run directory (records, logs); default: a temp dir")
+    p.add_argument("--trials", type=int_in(1), default=None, help="trials in all (default: the protocol's 2 x 150)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the session (task, agent and simulated human)")
+    p.add_argument("--table", type=identifier, default="demo", help="table name: keys are papac/<table>/...")
+    p.add_argument("--layout", type=input_file, default=None, help="layout TOML (default: the shipped one)")
+    p.add_argument("--params", type=input_file, default=None, help="model parameters TOML (default: built in)")
+    p.add_argument(
+        "--out", type=output_dir, default=None, help="run folder (records, logs, metadata); default: a temp folder"
+    )
     p.add_argument("--json", action="store_true", help="end with one JSON line of figures")
     p.add_argument("--restart", action="store_true", help="restart children that die")
-    p.add_argument("--max-restarts", type=int, default=5)
+    p.add_argument("--max-restarts", type=int_in(0, 1000), default=5, help="with --restart: per child, at most")
     add_study_args(p)
     p.add_argument(
         "--record", type=Path, default=None, metavar="FILE", help="also run `papac record` into FILE (a child)"
     )
-    p.add_argument("--timeout", type=float, default=0.0, help="give up after this many seconds (0: never)")
+    p.add_argument("--timeout", type=float_in(0), default=0.0, help="give up after this many seconds (0: never)")
     p.add_argument(
         "--driver",
-        choices=("none", "avatar", "sim-arm"),
+        choices=("none", *plugins.names("papac.drivers")),
         default="none",
         help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)",
     )
-    p.add_argument("--motion-config", type=Path, default=None, help="motion bridge TOML")
+    p.add_argument("--motion-config", type=input_file, default=None, help="motion bridge TOML")

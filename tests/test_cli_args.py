@@ -45,3 +45,34 @@ def test_a_bad_value_is_refused_by_name(argv, option, reason, capsys):
     assert "Traceback" not in "\n".join(err)
     last = err[-1]
     assert f"argument {option}" in last and reason in last, last
+
+
+def test_every_option_has_help():
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    missing = [
+        f"{name} {opt.option_strings or opt.dest}"
+        for name, p in sub.choices.items()
+        for opt in p._actions
+        if opt.help is None and opt.dest != "help"
+    ]
+    assert missing == []
+
+
+BAD_TASK_AND_DEMO = [
+    (["task", "--trials", "-1"], "--trials", ">= 1"),
+    (["task", "--rate", "0"], "--rate", ">= 10"),
+    (["task", "--records", "/proc/nope/x.jsonl"], "--records", "cannot write"),
+    (["task", "--agent", "a/b"], "--agent", "[A-Za-z0-9_-]"),
+    (["task", "--participant", "p 1"], "--participant", "[A-Za-z0-9_-]"),
+    (["demo", "--trials", "0"], "--trials", ">= 1"),
+    (["demo", "--max-restarts", "-1"], "--max-restarts", ">= 0"),
+    (["demo", "--driver", "robot"], "--driver", "invalid choice"),
+    (["demo", "--layout", "no-such-layout.toml"], "--layout", "no readable file"),
+    (["ctl", "pause", "--table", "*"], "--table", "[A-Za-z0-9_-]"),
+]
+
+
+@pytest.mark.parametrize("argv,option,reason", BAD_TASK_AND_DEMO, ids=[" ".join(b[0]) for b in BAD_TASK_AND_DEMO])
+def test_task_and_demo_refuse_bad_values_by_name(argv, option, reason, capsys):
+    test_a_bad_value_is_refused_by_name(argv, option, reason, capsys)

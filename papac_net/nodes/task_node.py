@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from papac_net.argtypes import float_in, identifier, input_file, int_in, output_file
 from papac_net.nodes.node import Node, setup_logging
 from papac_net.task import Task, load_task_config
 from papac_net.task import journal as jr
@@ -38,14 +39,6 @@ from papac_net.wire.session import add_zenoh_args
 STATE_PERIOD_S = 1 / 60
 
 
-def identifier(value: str) -> str:
-    """argparse type: a study identifier ([A-Za-z0-9_-], 1..64 characters)."""
-    try:
-        return c.validate_id(value, "identifier")
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
 def add_study_args(p: argparse.ArgumentParser) -> None:
     """``--participant`` and ``--condition`` (also on ``papac demo``)."""
     p.add_argument("--participant", type=identifier, default=None, help="participant id, stored in the header")
@@ -54,14 +47,18 @@ def add_study_args(p: argparse.ArgumentParser) -> None:
 
 def add_args(p: argparse.ArgumentParser) -> None:
     add_zenoh_args(p)
-    p.add_argument("--agent", default="papac", help="the agent's id (hand from hand/<id>/actual)")
-    p.add_argument("--actor", default="human", help="the co-actor's id (hand from tracker/<id>/hand)")
-    p.add_argument("--trials", type=int, default=None, help="trials in all (default: the protocol's)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--layout", type=Path, default=None)
-    p.add_argument("--records", type=Path, default=Path("trials.jsonl"), help="JSON lines, one per trial")
-    p.add_argument("--rate", type=float, default=250.0, help="rule evaluation rate (Hz)")
-    p.add_argument("--stale", type=float, default=0.5, help="a hand sample older than this is gone (s)")
+    p.add_argument("--agent", type=identifier, default="papac", help="the agent's id (hand from hand/<id>/actual)")
+    p.add_argument("--actor", type=identifier, default="human", help="the co-actor's id (hand from tracker/<id>/hand)")
+    p.add_argument("--trials", type=int_in(1), default=None, help="trials in all (default: the protocol's)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the session's targets, disc places and rest spots")
+    p.add_argument("--layout", type=input_file, default=None, help="layout TOML (default: the shipped one)")
+    p.add_argument(
+        "--records", type=output_file, default=Path("trials.jsonl"), help="the session's journal (JSON lines)"
+    )
+    p.add_argument("--rate", type=float_in(10, 2000), default=250.0, help="rule evaluation rate (Hz), 10..2000")
+    p.add_argument(
+        "--stale", type=float_in(0, 60, lo_open=True), default=0.5, help="a hand sample older than this is gone (s)"
+    )
     add_study_args(p)
     p.add_argument(
         "--new-session",
@@ -73,7 +70,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="do not write session.json and layout.toml beside the records (papac demo writes its own)",
     )
-    p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
 
 
 def record_to_json(r: TrialRecord) -> str:

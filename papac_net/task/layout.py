@@ -14,7 +14,7 @@ from pathlib import Path
 from papac_net.config import ConfigError, load_toml, param
 
 P = "paper (Proof-of-Concept section)"
-D = "DESIGN.md reading of the paper"
+D = "ours: a reading of the paper's Methods"
 
 
 @dataclass(frozen=True, slots=True)
