@@ -129,6 +129,8 @@ NODE_COMMANDS: tuple[tuple[str, str], ...] = (
     ("task", "papac_net.nodes.task_node"),
     ("agent", "papac_net.nodes.agent_node"),
     ("demo", "papac_net.demo"),
+    ("web", "papac_net.web.node"),
+    ("play", "papac_net.web.play"),
 )
 
 

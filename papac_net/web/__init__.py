@@ -1,0 +1,1 @@
+"""A person at the table in the browser: ``papac web`` (node and server), the page, ``papac play``."""

@@ -1,0 +1,143 @@
+"""papac play: you at the table with PAPAc, in the browser (task, agent and web node).
+
+Starts the task, the agent and ``papac web`` as supervised processes (with ``--driver``
+the motion bridge too, and the agent ``--bridged``), prints the page's URL with the
+run's token, waits for the session to end (or Ctrl-C) and prints the results table
+beside the paper's.  The person's hand is the actor ``human``; the page is its tracker.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import secrets
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from papac_net.demo import AGENT_ID, HUMAN_ID, Child, free_port, papac_argv, read_records, read_submovements
+from papac_net.sim import SimResult, summarise
+
+
+def build_children(args: argparse.Namespace, run_dir: Path, zport: int, token: str) -> list[Child]:
+    """task (listening on ``zport``), agent, web node, and the motion bridge with a driver."""
+    connect = ["--connect", f"tcp/127.0.0.1:{zport}", "--listen", "tcp/127.0.0.1:0"]
+    common = ["--table", args.table]
+    layout = ["--layout", str(args.layout)] if args.layout is not None else []
+    task = ["task", *common, "--listen", f"tcp/127.0.0.1:{zport}", "--seed", str(args.seed)]
+    task += ["--records", str(args.records), "--agent", AGENT_ID, "--actor", HUMAN_ID, *layout]
+    if args.trials is not None:
+        task += ["--trials", str(args.trials)]
+    agent = ["agent", *common, *connect, "--id", AGENT_ID, "--actor", HUMAN_ID, "--seed", str(args.seed * 3 + 1)]
+    agent += ["--log-dir", str(run_dir), *layout]
+    if args.params is not None:
+        agent += ["--params", str(args.params)]
+    web = ["web", *common, *connect, "--host", args.host, "--port", str(args.port), "--token", token]
+    web += ["--actor", HUMAN_ID, "--agent", AGENT_ID, *layout]
+    nodes = [("task", task), ("agent", agent), ("web", web)]
+    if args.driver != "none":
+        agent.append("--bridged")
+        bridge = ["motion-bridge", *common, *connect, "--id", AGENT_ID, "--actor", HUMAN_ID, "--driver", args.driver]
+        bridge += ["--stats", str(run_dir / "bridge-stats.json"), *layout]
+        nodes.append(("bridge", bridge))
+    return [Child(name, papac_argv(*argv), run_dir / f"{name}.log") for name, argv in nodes]
+
+
+def run(args: argparse.Namespace) -> int:
+    from papac_net.report import results_table
+    from papac_net.task import load_task_config
+
+    cfg = load_task_config(args.layout)
+    total = args.trials if args.trials is not None else cfg.protocol.blocks * cfg.protocol.trials_per_block
+    run_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="papac-play-"))
+    run_dir.mkdir(parents=True, exist_ok=True)
+    args.records = Path(args.records) if args.records else run_dir / "trials.jsonl"
+    args.records.unlink(missing_ok=True)
+    (run_dir / f"submovements-{AGENT_ID}.jsonl").unlink(missing_ok=True)
+    if args.port == 0:
+        args.port = free_port()
+    token = secrets.token_urlsafe(16)
+    children = build_children(args, run_dir, free_port(), token)
+    host = "127.0.0.1" if args.host in ("127.0.0.1", "localhost", "::1") else args.host
+    stop = False
+
+    def on_signal(signum, frame):  # noqa: ANN001
+        nonlocal stop
+        stop = True
+
+    old = signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    failed: str | None = None
+    t0 = time.monotonic()
+    try:
+        for ch in children:
+            ch.start()
+        (run_dir / "pids.json").write_text(json.dumps({ch.name: ch.proc.pid for ch in children if ch.proc}))
+        print(f"papac play: open http://{host}:{args.port}/?token={token}", flush=True)
+        print(f"papac play: {total} trials; logs in {run_dir}, records in {args.records}", file=sys.stderr, flush=True)
+        done = -1
+        while not stop:
+            time.sleep(0.2)
+            n = len(read_records(args.records))
+            if n != done:
+                done = n
+                print(f"papac play: {n} of {total} trials", file=sys.stderr, flush=True)
+            task = children[0].proc
+            if task is not None and task.poll() == 0:
+                break
+            dead = [ch for ch in children if ch.proc is not None and ch.proc.poll() is not None]
+            if dead:
+                failed = dead[0].name
+                print(
+                    f"papac play: {failed} died (exit {dead[0].proc.poll()}); see {dead[0].log_path}", file=sys.stderr
+                )
+                break
+            if args.timeout and time.monotonic() - t0 > args.timeout:
+                print(f"papac play: timed out after {args.timeout:.0f} s", file=sys.stderr)
+                failed = "timeout"
+                break
+    finally:
+        for ch in reversed(children):
+            ch.stop()
+        signal.signal(signal.SIGINT, old)
+    records = read_records(args.records)
+    subs = read_submovements(run_dir / f"submovements-{AGENT_ID}.jsonl")
+    res = SimResult(
+        args.seed,
+        total,
+        "papac-person (browser)",
+        records,
+        {AGENT_ID: subs},
+        time.monotonic() - t0,
+        actors=(AGENT_ID, HUMAN_ID),
+    )
+    summary = summarise(res)
+    print(results_table(summary))
+    if args.json:
+        print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
+    if failed:
+        return 1
+    return 130 if stop else 0
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--trials", type=int, default=None, help="trials in all (default: the protocol's 2 x 150)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--port", type=int, default=8000, help="the page's HTTP port (0: a free one)")
+    p.add_argument("--host", default="127.0.0.1", help="the page's address (default loopback)")
+    p.add_argument(
+        "--driver",
+        choices=("none", "avatar", "sim-arm"),
+        default="none",
+        help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)",
+    )
+    p.add_argument("--records", type=Path, default=None, help="trial records, JSON lines (default: in the run dir)")
+    p.add_argument("--out", type=Path, default=None, help="run directory (logs, records); default: a temp dir")
+    p.add_argument("--table", default="play")
+    p.add_argument("--layout", type=Path, default=None)
+    p.add_argument("--params", type=Path, default=None)
+    p.add_argument("--timeout", type=float, default=0.0, help="give up after this many seconds (0: never)")
+    p.add_argument("--json", action="store_true", help="end with one JSON line of figures")
