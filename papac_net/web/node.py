@@ -112,6 +112,10 @@ class WebNode(Node):
         self.mirror = Mirror({"layout": asdict(cfg.layout), "protocol": asdict(cfg.protocol)})
         self.hand_out = self.outbox(c.Kind.TRACKER_HAND, c.tracker_hand_key(self.table, actor), express=True)
         self.on_setpoint: Callable[[int, list[float]], None] | None = None
+        # Page sample id for each tracker seq still awaiting the agent's answer.
+        self._pending: dict[int, int] = {}
+        self._pending_lock = threading.Lock()
+        self._last_src = -1
         t = self.table
         m = self.mirror
         self.subscribe(c.Kind.TASK_STATE, c.task_state_key(t), lambda k, msg: m.update(state=_plain(msg)))
@@ -131,10 +135,6 @@ class WebNode(Node):
             c.bridge_command_key(t, self.agent),
             lambda k, msg: m.update(bridge_command=list(msg.p)),
         )
-        # Page sample id for each tracker seq still awaiting the agent's answer.
-        self._pending: dict[int, int] = {}
-        self._pending_lock = threading.Lock()
-        self._last_src = -1
 
     # ------------------------------------------------------------------ layout
     def query_layout(self) -> bool:

@@ -134,6 +134,7 @@ class WebServer:
             self.player = conn
             self._away[conn] = False
             self.node.set_playing(True)
+            log.info("web: a player's page joined")
         hello = {
             "type": "hello",
             "role": role,
@@ -159,6 +160,7 @@ class WebServer:
             if self.player is conn:
                 self.player = None
                 self.node.set_playing(False)
+                log.info("web: the player's page left")
 
     def _on_message(self, conn: ServerConnection, role: str, data: str | bytes, limit: inbound.RateLimit) -> None:
         try:
