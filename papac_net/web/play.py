@@ -22,6 +22,17 @@ from papac_net.demo import AGENT_ID, HUMAN_ID, Child, free_port, papac_argv, rea
 from papac_net.sim import SimResult, summarise
 
 
+#: How long the web node may take to start serving before the URL is printed anyway (s).
+WEB_START_S = 30.0
+
+
+def _text(path: Path) -> str:
+    try:
+        return path.read_text(errors="replace")
+    except OSError:
+        return ""
+
+
 def build_children(args: argparse.Namespace, run_dir: Path, zport: int, token: str) -> list[Child]:
     """task (listening on ``zport``), agent, web node, and the motion bridge with a driver."""
     connect = ["--connect", f"tcp/127.0.0.1:{zport}", "--listen", "tcp/127.0.0.1:0"]
@@ -76,6 +87,12 @@ def run(args: argparse.Namespace) -> int:
         for ch in children:
             ch.start()
         (run_dir / "pids.json").write_text(json.dumps({ch.name: ch.proc.pid for ch in children if ch.proc}))
+        web = next(ch for ch in children if ch.name == "web")
+        deadline = time.monotonic() + WEB_START_S
+        while "papac web: http://" not in _text(web.log_path) and time.monotonic() < deadline and not stop:
+            if web.proc is not None and web.proc.poll() is not None:
+                break  # reported by the supervision loop below
+            time.sleep(0.05)
         print(f"papac play: open http://{host}:{args.port}/?token={token}", flush=True)
         print(f"papac play: {total} trials; logs in {run_dir}, records in {args.records}", file=sys.stderr, flush=True)
         done = -1
