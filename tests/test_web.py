@@ -19,11 +19,15 @@ from websockets.sync.client import connect as ws_connect
 from webutil import CHROMIUM, TABLE_RGB, Person, close_to, launch, open_page, pixel, start_stack, url_from
 
 from papac_net.task import load_task_config
+from papac_net.web import inbound
+from papac_net.web.bench import bench_web
 from papac_net.wire import contract as c
 from papac_net.wire.codec import decode
 from papac_net.wire.session import open_session
 
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason=f"{CHROMIUM} not installed (apt-get install chromium)")
+needs_chromium = pytest.mark.skipif(
+    not CHROMIUM.exists(), reason=f"{CHROMIUM} not installed (apt-get install chromium)"
+)
 
 LAYOUT = load_task_config(None).layout
 #: Where to write the page's screenshots (docs/figures), when asked.
@@ -50,6 +54,7 @@ def _status_watch(s, table: str) -> dict:
     return out
 
 
+@needs_chromium
 def test_page_loads_without_errors_and_draws_the_table(procs, tmp_path, browser):
     stack = start_stack(procs, tmp_path)
     page, console = open_page(browser, stack["base"])  # a spectator
@@ -79,6 +84,7 @@ def test_page_loads_without_errors_and_draws_the_table(procs, tmp_path, browser)
     page.close()
 
 
+@needs_chromium
 def test_spectator_gets_task_state_at_30_hz_or_more(procs, tmp_path, browser):
     stack = start_stack(procs, tmp_path)
     page, console = open_page(browser, stack["base"])
@@ -91,6 +97,7 @@ def test_spectator_gets_task_state_at_30_hz_or_more(procs, tmp_path, browser):
     assert console.errors == []
 
 
+@needs_chromium
 def test_closing_the_page_drops_liveliness_and_the_agent_sees_the_coactor_go(procs, tmp_path, browser):
     stack = start_stack(procs, tmp_path)
     present: list[tuple[float, bool]] = []
@@ -124,6 +131,7 @@ def _ws(port: int, query: str = "", origin: str | None = "self"):
     return ws_connect(f"ws://127.0.0.1:{port}/ws{query}", additional_headers=headers, open_timeout=10)
 
 
+@needs_chromium
 def test_refused_connections_and_messages_are_counted_and_the_node_stays_up(procs, tmp_path, browser):
     stack = start_stack(procs, tmp_path)
     port, token = stack["port"], stack["token"]
@@ -217,6 +225,7 @@ def test_refused_connections_and_messages_are_counted_and_the_node_stays_up(proc
         s.close()
 
 
+@needs_chromium
 def test_a_person_plays_against_papac_through_papac_play(tmp_path, browser, watch):
     out, rec = tmp_path / "run", tmp_path / "trials.jsonl"
     trials = 5
@@ -252,3 +261,53 @@ def test_a_person_plays_against_papac_through_papac_play(tmp_path, browser, watc
     assert any(r["completed_by"] == "human" for r in recs), [r["completed_by"] for r in recs]
     assert all(r["completed"] for r in recs)
     assert console.errors == []
+
+
+# ---------------------------------------------------------------------------
+# The page's input rules, without a browser.
+
+
+def test_inbound_refuses_what_a_page_must_not_send():
+    b = inbound.HandBounds.for_table(1.65, 0.836)
+    ok = inbound.hand_sample(inbound.parse('{"type": "hand", "id": 3, "p": [0.1, 0.4, 0.015], "vel": [0.5, 0, 0]}'), b)
+    assert ok == inbound.HandSample(3, (0.1, 0.4, 0.015), (0.5, 0.0, 0.0))
+    cases = {
+        "x" * 2000: "oversize",
+        "{nope": "not_json",
+        '{"type": "hand", "p": [NaN, 0, 0]}': "value",
+        '{"type": "hand", "p": [Infinity, 0, 0]}': "value",
+        "[1]": "not_object",
+        '{"p": [0, 0, 0]}': "type",
+    }
+    for text, reason in cases.items():
+        with pytest.raises(inbound.PageInputError) as e:
+            inbound.hand_sample(inbound.parse(text), b)
+        assert e.value.reason == reason, text
+    hands = {
+        '{"type": "hand", "p": [10.0, 0.4, 0.0], "vel": [0, 0, 0]}': "off_table",
+        '{"type": "hand", "p": [0.0, 0.4, -1.0], "vel": [0, 0, 0]}': "off_table",
+        '{"type": "hand", "p": [0.0, 0.4, 0.0], "vel": [0, 11, 0]}': "speed",
+        '{"type": "hand", "p": [0.0, 0.4], "vel": [0, 0, 0]}': "value",
+        '{"type": "hand", "p": [0.0, 0.4, true], "vel": [0, 0, 0]}': "value",
+        '{"type": "hand", "id": "7", "p": [0.0, 0.4, 0.0], "vel": [0, 0, 0]}': "value",
+    }
+    for text, reason in hands.items():
+        with pytest.raises(inbound.PageInputError) as e:
+            inbound.hand_sample(inbound.parse(text), b)
+        assert e.value.reason == reason, text
+
+
+def test_rate_limit_lets_a_page_through_and_stops_a_flood():
+    lim = inbound.RateLimit(rate=250.0, burst=50.0)
+    page = sum(lim.allow(i / 120.0) for i in range(1200))  # 10 s at 120 Hz
+    assert page == 1200
+    flood = inbound.RateLimit(rate=250.0, burst=50.0)
+    passed = sum(flood.allow(i / 10000.0) for i in range(10000))  # 1 s at 10 kHz
+    assert 250 <= passed <= 310
+
+
+@needs_chromium
+def test_bench_web_reports_both_round_trips():
+    out = bench_web(samples=30)
+    assert out["hand_samples"] >= 20 and out["echo_samples"] >= 30, out
+    assert 0 < out["echo_p50_ms"] < 5000 and 0 < out["web_p50_ms"] < 5000, out

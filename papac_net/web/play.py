@@ -21,7 +21,6 @@ from pathlib import Path
 from papac_net.demo import AGENT_ID, HUMAN_ID, Child, free_port, papac_argv, read_records, read_submovements
 from papac_net.sim import SimResult, summarise
 
-
 #: How long the web node may take to start serving before the URL is printed anyway (s).
 WEB_START_S = 30.0
 

@@ -20,7 +20,7 @@ function send(obj) { if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.st
 
 const hand = new PointerHand($("view"), scene, (p, vel, tEvent) => {
   const id = sampleId++;
-  if (bench.sent.size < 100000) bench.sent.set(id, tEvent);
+  if (tEvent !== null && bench.sent.size < 100000) bench.sent.set(id, tEvent);
   send({ type: "hand", id, p, vel });
 });
 if (params.get("bench") !== null) {

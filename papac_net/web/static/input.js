@@ -57,12 +57,12 @@ export class PointerHand {
     const speed = Math.hypot(...this.vel);
     if (speed > 8) this.vel = this.vel.map((v) => (v * 8) / speed);
     this.last = { t: now, p };
-    this.send(p, this.vel, tEvent);
+    this.send(p, this.vel, tEvent); // tEvent: the pointer event's time (ms), null for a keep-alive
   }
 
   /** Call once per display frame: keeps a still hand alive. */
   tick(now) {
-    if (this.enabled && this.pos && (!this.last || now - this.last.t >= KEEPALIVE_MS)) this._emit(now, now);
+    if (this.enabled && this.pos && (!this.last || now - this.last.t >= KEEPALIVE_MS)) this._emit(now, null);
   }
 
   /** Where the page draws the person's own hand (m), or null. */

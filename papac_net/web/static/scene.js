@@ -9,8 +9,10 @@ const MODE_COLOUR = { tracking: 0x4caf50, slowed: 0xffb300, protective_stop: 0xe
 export class TableScene {
   constructor(canvas) {
     this.canvas = canvas;
-    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
-    this.renderer.setPixelRatio(window.devicePixelRatio || 1);
+    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true });
+    this.pixelRatio = window.devicePixelRatio || 1;
+    this.renderer.setPixelRatio(this.pixelRatio);
+    this._frames = { n: 0, t0: performance.now() };
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(0x1d2228);
     this.camera = new THREE.PerspectiveCamera(50, 1, 0.01, 20);
@@ -153,5 +155,22 @@ export class TableScene {
     }
   }
 
-  render() { this.renderer.render(this.scene, this.camera); }
+  render() {
+    this.renderer.render(this.scene, this.camera);
+    this._adapt(performance.now());
+  }
+
+  // A slow renderer (software WebGL, a busy machine) starves the page's input and socket
+  // handling: below ~40 frames a second, draw fewer pixels (down to a third per axis).
+  _adapt(now) {
+    const f = this._frames;
+    if (++f.n < 30) return;
+    const fps = (1000 * f.n) / (now - f.t0);
+    f.n = 0; f.t0 = now;
+    if (fps < 40 && this.pixelRatio > 0.34) {
+      this.pixelRatio = Math.max(0.33, this.pixelRatio * 0.75);
+      this.renderer.setPixelRatio(this.pixelRatio);
+      this.resize();
+    }
+  }
 }
