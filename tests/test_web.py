@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import websockets
-from netutil import records, wait_for
+from netutil import free_tcp_port, records, wait_for
 from websockets.sync.client import connect as ws_connect
 from webutil import CHROMIUM, TABLE_RGB, Person, close_to, launch, open_page, pixel, start_stack, url_from
 
@@ -70,16 +70,12 @@ def test_page_loads_without_errors_and_draws_the_table(procs, tmp_path, browser)
     t0 = page.evaluate(f"window.papac.tableToScreen({LAYOUT.target_x}, {LAYOUT.target_y[0]})")
     r, g, b = pixel(page, t0["x"], t0["y"])
     assert r > 150 and g < 100 and b < 100, (r, g, b)
-    if FIGURES:
-        page.screenshot(path=str(Path(FIGURES) / "web-3d.png"))
     page.click("#toggle")
     page.wait_for_function("window.papac.topDown === true")
     page.wait_for_timeout(200)
     for x, y in inside:
         s = page.evaluate("([x, y]) => window.papac.tableToScreen(x, y)", [x, y])
         assert close_to(pixel(page, s["x"], s["y"]), TABLE_RGB), ("top-down", x, y)
-    if FIGURES:
-        page.screenshot(path=str(Path(FIGURES) / "web-top.png"))
     assert console.errors == []
     page.close()
 
@@ -243,7 +239,19 @@ def test_a_person_plays_against_papac_through_papac_play(tmp_path, browser, watc
         page, console = open_page(browser, url)
         assert page.evaluate("window.papac.role") == "player"
         person = Person(page, LAYOUT)
-        assert person.play(lambda st: st["phase"] == "done", 200), records(rec)
+        shot = []
+
+        def until(st: dict) -> bool:
+            if FIGURES and not shot and st["phase"] == "held" and st["trial"] >= 1:
+                shot.append(st)  # the docs' screenshots, mid-trial (the toggle, not the mouse)
+                page.screenshot(path=str(Path(FIGURES) / "web-3d.png"))
+                page.evaluate("document.getElementById('toggle').click()")
+                page.wait_for_timeout(150)
+                page.screenshot(path=str(Path(FIGURES) / "web-top.png"))
+                page.evaluate("document.getElementById('toggle').click()")
+            return st["phase"] == "done"
+
+        assert person.play(until, 200), records(rec)
         page.close()
         rest, _ = proc.communicate(timeout=60)
         lines.append(rest)
@@ -257,9 +265,28 @@ def test_a_person_plays_against_papac_through_papac_play(tmp_path, browser, watc
     recs = records(rec)
     assert len(recs) == trials
     pickers = [actor for r in recs for _, actor in r["picks"]]
+    print("picks:", pickers, "completed by:", [r["completed_by"] for r in recs])
     assert "human" in pickers and "papac" in pickers, pickers
     assert any(r["completed_by"] == "human" for r in recs), [r["completed_by"] for r in recs]
     assert all(r["completed"] for r in recs)
+    assert console.errors == []
+
+
+@needs_chromium
+def test_with_a_motion_bridge_the_page_shows_its_mode_and_separation(procs, tmp_path, browser):
+    rec = tmp_path / "trials.jsonl"
+    procs.start("task", "task", "--trials", "3", "--records", str(rec), listen=True)
+    procs.start("agent", "agent", "--bridged")
+    procs.start("bridge", "motion-bridge", "--driver", "avatar")
+    port = free_tcp_port()
+    procs.start("web", "web", "--port", str(port), "--token", "tk")
+    assert wait_for(lambda: "papac web: http://" in procs.log("web"), 30), procs.log("web")
+    page, console = open_page(browser, f"http://127.0.0.1:{port}/?token=tk")
+    Person(page, LAYOUT).play(lambda st: page.evaluate("window.papac.bridge") is not None, 15)
+    bridge = page.evaluate("window.papac.bridge")
+    assert bridge is not None and bridge["mode"] in ("tracking", "slowed", "protective_stop", "watchdog_stop")
+    text = page.inner_text("#bridge")
+    assert text.startswith("bridge: ") and "separation" in text and " m" in text, text
     assert console.errors == []
 
 

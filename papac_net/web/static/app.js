@@ -124,6 +124,7 @@ window.papac = Object.freeze({
   get role() { return role; },
   get stateFrames() { return stateFrames; },
   get agentState() { return view.agentState; },
+  get bridge() { return view.bridge; },
   get topDown() { return scene.topDown; },
   tableToScreen: (x, y) => scene.tableToScreen(x, y),
   benchmark: Object.freeze({
