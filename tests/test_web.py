@@ -334,7 +334,8 @@ def test_rate_limit_lets_a_page_through_and_stops_a_flood():
 
 
 @needs_chromium
-def test_bench_web_reports_both_round_trips():
-    out = bench_web(samples=30)
+def test_bench_web_reports_both_round_trips(browser, tmp_path, watch):
+    watch.add_dir(tmp_path)
+    out = bench_web(samples=30, browser=browser, log_dir=tmp_path)
     assert out["hand_samples"] >= 20 and out["echo_samples"] >= 30, out
     assert 0 < out["echo_p50_ms"] < 5000 and 0 < out["web_p50_ms"] < 5000, out

@@ -16,6 +16,7 @@ import statistics
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from papac_net.demo import Child, free_port, papac_argv
 
@@ -35,14 +36,48 @@ def _pct(xs: list[float], q: float) -> float:
     return s[min(len(s) - 1, int(round(q * (len(s) - 1))))]
 
 
-def bench_web(samples: int = 1000, executable: str = "/usr/bin/chromium", rate_hz: float = 60.0) -> dict[str, object]:
-    """Round trips (ms) for ``samples`` hand samples and as many echoes, p50/p99 of each."""
+def _drive(browser: Any, wport: int, token: str, samples: int, rate_hz: float) -> dict[str, list[float]]:
+    """Open the page in benchmark mode, move the pointer, return the page's round trips (ms)."""
+    page = browser.new_page(viewport={"width": 1000, "height": 700})
+    try:
+        page.goto(f"http://127.0.0.1:{wport}/?token={token}&bench=1")
+        page.wait_for_function("window.papac && window.papac.connected && window.papac.state", timeout=30000)
+        page.wait_for_function("window.papac.agentState && window.papac.agentState.coactor_present !== undefined")
+        # A circle over the table, lifted (never a pick): one hand sample and one echo per pair.
+        period = 1.0 / rate_hz
+        next_t = time.monotonic()
+        for i in range(2 * int(samples * 1.15) + 20):  # margin: a few samples share a setpoint
+            a = 2 * math.pi * i / 240
+            s = page.evaluate(
+                "([x, y]) => window.papac.tableToScreen(x, y)", [0.25 * math.cos(a), 0.45 + 0.2 * math.sin(a)]
+            )
+            page.mouse.move(s["x"], s["y"])
+            next_t += period
+            time.sleep(max(0.0, next_t - time.monotonic()))
+        time.sleep(1.0)
+        return page.evaluate("window.papac.benchmark.results()")
+    finally:
+        page.close()
+
+
+def bench_web(
+    samples: int = 1000,
+    executable: str = "/usr/bin/chromium",
+    rate_hz: float = 60.0,
+    browser: Any = None,
+    log_dir: Path | None = None,
+) -> dict[str, object]:
+    """Round trips (ms) for ``samples`` hand samples and as many echoes, p50/p99 of each.
+
+    ``browser``: a Playwright browser to use (else Chromium at ``executable`` is launched);
+    ``log_dir``: keep the nodes' logs and records there (else a temporary directory).
+    """
     from playwright.sync_api import sync_playwright
 
     zport, wport, token, table = free_port(), free_port(), secrets.token_urlsafe(12), f"bench{secrets.token_hex(3)}"
     net = ["--connect", f"tcp/127.0.0.1:{zport}", "--listen", "tcp/127.0.0.1:0", "--table", table]
     with tempfile.TemporaryDirectory(prefix="papac-bench-web-") as tmp:
-        d = Path(tmp)
+        d = Path(log_dir) if log_dir is not None else Path(tmp)
         children = [
             Child("task", papac_argv("task", "--table", table, "--listen", f"tcp/127.0.0.1:{zport}",
                                      "--trials", "100000", "--records", str(d / "trials.jsonl")), d / "task.log"),
@@ -57,28 +92,15 @@ def bench_web(samples: int = 1000, executable: str = "/usr/bin/chromium", rate_h
                 if time.monotonic() > deadline:
                     raise RuntimeError("papac web did not start: " + (d / "web.log").read_text()[-2000:])
                 time.sleep(0.05)
-            with sync_playwright() as pw:
-                browser = pw.chromium.launch(executable_path=executable, headless=True, args=CHROMIUM_ARGS)
-                page = browser.new_page(viewport={"width": 1000, "height": 700})
-                page.goto(f"http://127.0.0.1:{wport}/?token={token}&bench=1")
-                page.wait_for_function("window.papac && window.papac.connected && window.papac.state", timeout=30000)
-                page.wait_for_function(
-                    "window.papac.agentState && window.papac.agentState.coactor_present !== undefined"
-                )
-                # A circle over the table, lifted (never a pick): one hand sample and one echo per pair.
-                period = 1.0 / rate_hz
-                next_t = time.monotonic()
-                for i in range(2 * int(samples * 1.15) + 20):  # margin: a few samples share a setpoint
-                    a = 2 * math.pi * i / 240
-                    s = page.evaluate(
-                        "([x, y]) => window.papac.tableToScreen(x, y)", [0.25 * math.cos(a), 0.45 + 0.2 * math.sin(a)]
-                    )
-                    page.mouse.move(s["x"], s["y"])
-                    next_t += period
-                    time.sleep(max(0.0, next_t - time.monotonic()))
-                time.sleep(1.0)
-                res = page.evaluate("window.papac.benchmark.results()")
-                browser.close()
+            if browser is not None:
+                res = _drive(browser, wport, token, samples, rate_hz)
+            else:
+                with sync_playwright() as pw:
+                    own = pw.chromium.launch(executable_path=executable, headless=True, args=CHROMIUM_ARGS)
+                    try:
+                        res = _drive(own, wport, token, samples, rate_hz)
+                    finally:
+                        own.close()
         finally:
             for ch in reversed(children):
                 ch.stop()

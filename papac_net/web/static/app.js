@@ -108,10 +108,7 @@ function echo(tEvent) { const id = sampleId++; bench.echoSent.set(id, tEvent); s
 
 scene.renderer.setAnimationLoop((now, frame) => {
   const x = xr.frame(frame);
-  if (x && role === "player" && !away) {
-    hand.pos = [x.p[0], x.p[1]];
-    hand.down = x.pressed;
-  }
+  if (x && role === "player" && !away) hand.external(x.p, x.pressed, performance.now());
   hand.tick(performance.now());
   if (role === "player") view.humanHand = hand.hand();
   scene.update(view);

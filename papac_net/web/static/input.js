@@ -23,6 +23,7 @@ export class PointerHand {
   }
 
   height() {
+    if (this.z !== undefined && this.z !== null) return this.z;
     const lay = this.scene.layout;
     const contact = lay ? lay.contact_height : 0.03;
     return this.down ? contact * 0.5 : LIFT_M;
@@ -58,6 +59,14 @@ export class PointerHand {
     if (speed > 8) this.vel = this.vel.map((v) => (v * 8) / speed);
     this.last = { t: now, p };
     this.send(p, this.vel, tEvent); // tEvent: the pointer event's time (ms), null for a keep-alive
+  }
+
+  /** A hand from elsewhere (WebXR): table frame p (m), its own height, pressed or not. */
+  external(p, pressed, now) {
+    this.pos = this.clamp(p[0], p[1]);
+    this.down = pressed;
+    this.z = Math.min(0.5, Math.max(0, p[2])); // inside what the node accepts
+    if (this.enabled && (!this.last || now - this.last.t >= MIN_GAP_MS)) this._emit(now, null);
   }
 
   /** Call once per display frame: keeps a still hand alive. */
