@@ -94,7 +94,7 @@ def test_spectator_gets_task_state_at_30_hz_or_more(procs, tmp_path, browser):
 
 
 @needs_chromium
-def test_closing_the_page_drops_liveliness_and_the_agent_sees_the_coactor_go(procs, tmp_path, browser):
+def test_closing_or_leaving_the_page_drops_liveliness_and_the_agent_sees_the_coactor_go(procs, tmp_path, browser):
     stack = start_stack(procs, tmp_path)
     present: list[tuple[float, bool]] = []
     s = open_session(connect=[procs.endpoint])
@@ -110,6 +110,13 @@ def test_closing_the_page_drops_liveliness_and_the_agent_sees_the_coactor_go(pro
         person = Person(page, LAYOUT)
         person.play(lambda st: present and present[-1][1], 10)
         assert present and present[-1][1], "the agent never saw the player"
+        # Losing focus drops the token too; focus back declares it again.
+        t_blur = time.monotonic()
+        page.evaluate("window.dispatchEvent(new Event('blur'))")
+        assert wait_for(lambda: present[-1][0] > t_blur and not present[-1][1], 3.0), present[-3:]
+        t_focus = time.monotonic()
+        page.evaluate("window.dispatchEvent(new Event('focus'))")
+        assert wait_for(lambda: present[-1][0] > t_focus and present[-1][1], 3.0), present[-3:]
         assert console.errors == []
         page.close()
         t_close = time.monotonic()
