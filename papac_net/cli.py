@@ -132,6 +132,8 @@ NODE_COMMANDS: tuple[tuple[str, str], ...] = (
     ("agent", "papac_net.nodes.agent_node"),
     ("demo", "papac_net.demo"),
     ("ctl", "papac_net.nodes.ctl"),
+    ("web", "papac_net.web.node"),
+    ("play", "papac_net.web.play"),
 )
 
 

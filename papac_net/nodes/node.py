@@ -39,7 +39,9 @@ class Node:
     subscription ``waits_for``.
     """
 
-    def __init__(self, args: argparse.Namespace, role: str, id: str) -> None:
+    def __init__(self, args: argparse.Namespace, role: str, id: str, hold_token: bool = True) -> None:
+        """``hold_token=False``: the liveliness token is not declared now but by
+        :meth:`hold_token` (a web page's player is at the table only while it plays)."""
         self.table, self.role, self.id = args.table, role, c.validate_id(id, "id")
         self.log = logging.getLogger(f"papac.{role}")
         self.session = session_from_args(args)
@@ -47,7 +49,8 @@ class Node:
         self.started = time.monotonic()
         self.stopping = threading.Event()
         self._subs: list[Any] = []
-        self._token = self.session.liveliness().declare_token(c.alive_key(self.table, role, self.id))
+        self._token: Any = None
+        self.hold_token(hold_token)
         self._status = self.outbox(c.Kind.NODE_STATUS, c.node_status_key(self.table, role, self.id))
         self._next_status = 0.0
         self._connect = list(getattr(args, "connect", None) or []) or ["the configured endpoints"]
@@ -137,6 +140,14 @@ class Node:
             except Exception:  # already gone with the session: nothing left to release
                 pass
         try:
-            self._token.undeclare()
+            self.hold_token(False)
         finally:
             self.session.close()
+
+    def hold_token(self, on: bool) -> None:
+        """Declare (True) or undeclare (False) this node's ``alive/<role>/<id>`` token."""
+        if on and self._token is None:
+            self._token = self.session.liveliness().declare_token(c.alive_key(self.table, self.role, self.id))
+        elif not on and self._token is not None:
+            token, self._token = self._token, None
+            token.undeclare()
