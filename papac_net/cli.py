@@ -129,6 +129,7 @@ NODE_COMMANDS: tuple[tuple[str, str], ...] = (
     ("task", "papac_net.nodes.task_node"),
     ("agent", "papac_net.nodes.agent_node"),
     ("demo", "papac_net.demo"),
+    ("record", "papac_net.record.node"),
 )
 
 

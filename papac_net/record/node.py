@@ -1,0 +1,108 @@
+"""``papac record``: every key of one table into an MCAP file (docs/recording.md).
+
+A plain Zenoh peer (no role, no liveliness token: it only listens) subscribed to
+``papac/<table>/**`` and to the table's liveliness tokens.  Zenoh's callbacks only queue
+``(key, bytes, receive time)``; one thread writes the file, draws the scene at
+``--scene-rate`` and ends a chunk every ``--flush`` seconds.  On SIGINT/SIGTERM (or
+after ``--duration``) it closes the file and prints its summary as one JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import logging
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from papac_net.nodes.node import setup_logging
+from papac_net.record.recorder import Recorder
+from papac_net.task import load_task_config
+from papac_net.wire import contract as c
+from papac_net.wire.session import add_zenoh_args, session_from_args
+
+log = logging.getLogger("papac.record")
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    add_zenoh_args(p)
+    p.add_argument("--out", type=Path, required=True, help="the MCAP file to write (replaced if it exists)")
+    p.add_argument("--layout", type=Path, default=None, help="layout TOML for the scene (default: the shipped one)")
+    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: until signalled)")
+    p.add_argument("--scene-rate", type=float, default=30.0, help="Foxglove scene updates at most this often (Hz)")
+    p.add_argument("--flush", type=float, default=0.5, help="end a chunk and flush at least this often (s)")
+    p.add_argument("-v", "--verbose", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging(args.verbose)
+    if args.flush <= 0 or args.flush > 1.0:
+        raise SystemExit("error: --flush must be in (0, 1] s")
+    if args.scene_rate <= 0:
+        raise SystemExit("error: --scene-rate must be > 0 Hz")
+    layout = load_task_config(args.layout).layout
+    stopping = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stopping.set())
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    rec = Recorder(args.out, layout, args.table)
+    # deque.append is atomic: the zenoh threads never wait for the file.
+    inbox: collections.deque[tuple[int, str, bytes, int]] = collections.deque()
+    SAMPLE, LIVE = 0, 1
+
+    def on_sample(s: Any) -> None:
+        if s.kind == zenoh.SampleKind.PUT:
+            inbox.append((SAMPLE, str(s.key_expr), s.payload.to_bytes(), time.time_ns()))
+
+    def on_live(s: Any) -> None:
+        inbox.append((LIVE, str(s.key_expr), b"" if s.kind == zenoh.SampleKind.DELETE else b"1", time.time_ns()))
+
+    session = session_from_args(args)
+    subs = [
+        session.declare_subscriber(c.table_keys(args.table), on_sample),
+        session.liveliness().declare_subscriber(f"{c.ROOT}/{args.table}/alive/**", on_live, history=True),
+    ]
+    log.info("recording %s to %s", c.table_keys(args.table), args.out)
+    scene_period, flush_period = 1.0 / args.scene_rate, args.flush
+    t0 = time.monotonic()
+    next_scene = next_flush = t0
+    pop = inbox.popleft
+
+    def drain() -> None:
+        while inbox:
+            what, key, data, t_ns = pop()
+            if what == SAMPLE:
+                rec.sample(key, data, t_ns)
+            else:
+                rec.liveliness(key, bool(data), t_ns)
+
+    try:
+        while not stopping.is_set():
+            drain()
+            now = time.monotonic()
+            if now >= next_scene:
+                next_scene = now + scene_period
+                rec.scene(time.time_ns())
+            if now >= next_flush:
+                next_flush = now + flush_period
+                rec.flush()
+            if args.duration and now - t0 >= args.duration:
+                break
+            stopping.wait(0.005)
+    finally:
+        for s in subs:
+            try:
+                s.undeclare()
+            except Exception:  # gone with the session already: nothing to release
+                pass
+        session.close()
+        drain()  # what arrived before the subscribers went
+        summ = rec.close()
+    print(json.dumps(summ), flush=True)
+    return 0
