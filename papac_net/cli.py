@@ -130,6 +130,7 @@ NODE_COMMANDS: tuple[tuple[str, str], ...] = (
     ("agent", "papac_net.nodes.agent_node"),
     ("demo", "papac_net.demo"),
     ("record", "papac_net.record.node"),
+    ("replay", "papac_net.record.replay"),
 )
 
 
