@@ -131,6 +131,7 @@ NODE_COMMANDS: tuple[tuple[str, str], ...] = (
     ("demo", "papac_net.demo"),
     ("record", "papac_net.record.node"),
     ("replay", "papac_net.record.replay"),
+    ("export", "papac_net.export"),
 )
 
 
