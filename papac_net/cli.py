@@ -132,6 +132,7 @@ NODE_COMMANDS: tuple[tuple[str, str], ...] = (
     ("record", "papac_net.record.node"),
     ("replay", "papac_net.record.replay"),
     ("export", "papac_net.export"),
+    ("report", "papac_net.report_html"),
 )
 
 

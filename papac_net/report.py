@@ -68,3 +68,84 @@ def fidelity_table(summaries: Sequence[dict[str, object]]) -> str:
             f"{fmt.format(min(vals))} | {fmt.format(max(vals))} | {per} |"
         )
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------
+# The same measures from trial records, with 95% confidence intervals.
+
+Z95 = 1.959964
+
+
+def t95(df: int) -> float:
+    """Two-sided 95% Student-t critical value for ``df`` degrees of freedom (a table up
+    to 9, then the Cornish-Fisher expansion about the normal: within 0.1% of tables)."""
+    if df < 1:
+        return math.nan
+    if df <= 9:
+        return (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262)[df - 1]
+    z = Z95
+    return z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
+
+
+def mean_ci(values: Sequence[float]) -> tuple[float, float, float, int]:
+    """Mean, 95% CI low and high (Student t), and n; NaNs when there are too few values."""
+    n = len(values)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    m = statistics.fmean(values)
+    if n < 2:
+        return m, math.nan, math.nan, n
+    h = t95(n - 1) * statistics.stdev(values) / math.sqrt(n)
+    return m, m - h, m + h, n
+
+
+def proportion_ci(k: int, n: int) -> tuple[float, float, float, int]:
+    """Share k/n with its 95% Wilson interval, and n (NaNs for n = 0)."""
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    p, z2 = k / n, Z95**2
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = Z95 * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return p, max(0.0, centre - half), min(1.0, centre + half), n
+
+
+#: (name, PAPER key, unit) of the measures :func:`record_measures` returns, in table order.
+MEASURES = (
+    ("share of trials picked up first", "pick_share", "share"),
+    ("passes when it picked up first", "pass_rate", "share"),
+    ("trial completion time", "trial_time_s", "s"),
+)
+
+
+def record_measures(records: Sequence, agent: str) -> dict[str, tuple[float, float, float, int]]:
+    """The paper's three measures of ``agent`` from trial records (:class:`TrialRecord`),
+    each as (value, 95% CI low, high, n): PAPER key -> figures."""
+    picked = [r for r in records if r.first_picker is not None]
+    mine = [r for r in picked if r.first_picker == agent]
+    passed = sum(1 for r in mine if any(p[1] == agent for p in r.passes))
+    times = [r.duration for r in records if r.completed and r.duration is not None]
+    return {
+        "pick_share": proportion_ci(len(mine), len(picked)),
+        "pass_rate": proportion_ci(passed, len(mine)),
+        "trial_time_s": mean_ci(times),
+    }
+
+
+def _fmt(value: float, unit: str) -> str:
+    if value is None or math.isnan(value):
+        return "n/a"
+    return f"{100 * value:.0f}%" if unit == "share" else f"{value:.2f} s"
+
+
+def measures_rows(measures: dict[str, tuple[float, float, float, int]]) -> list[tuple[str, str, str, str]]:
+    """Rows (measure, human-human, PAPAc-human, this run with CI and n) of the results
+    table; the paper's columns are mean (SD)."""
+    rows = []
+    for name, key, unit in MEASURES:
+        hh_m, hh_sd, ph_m, ph_sd = PAPER[key]
+        v, lo, hi, n = measures[key]
+        mine = f"{_fmt(v, unit)} [{_fmt(lo, unit)}, {_fmt(hi, unit)}] (n={n})"
+        rows.append(
+            (name, f"{_fmt(hh_m, unit)} (SD {_fmt(hh_sd, unit)})", f"{_fmt(ph_m, unit)} (SD {_fmt(ph_sd, unit)})", mine)
+        )
+    return rows

@@ -9,6 +9,7 @@ and fields this version does not know (``practice``, ``retry``, ...) are kept in
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 from dataclasses import dataclass, field
@@ -70,3 +71,69 @@ def load_records(run: Path) -> RunRecords:
             raise RunError(f"{path}:{n}: not a trial record ({e})") from None
         out.extra.append({k: v for k, v in d.items() if k not in _FIELDS})
     return out
+
+
+def _opt(value: str) -> float | None:
+    return float(value) if value != "" else None
+
+
+def load_csv_run(folder: Path) -> RunRecords:
+    """A ``papac sim --out`` folder (trials.csv, paths.csv) back as trial records.
+
+    The CSV keeps less than the JSON lines: the first pick's time and actor, who passed
+    but not when or where.  Those come back as a pick ``(t_first_pick, first_picker)``
+    and passes ``(nan, passer, nan, nan)``; figures that need the rest skip such trials.
+    """
+    folder = Path(folder)
+    tpath, ppath = folder / "trials.csv", folder / "paths.csv"
+    if not tpath.is_file():
+        raise RunError(f"{tpath}: no such file")
+    out = RunRecords(tpath)
+    by_trial: dict[int, TrialRecord] = {}
+    nan = float("nan")
+    with tpath.open(newline="") as fh:
+        for n, row in enumerate(csv.DictReader(fh), 2):
+            try:
+                sides = dict(kv.split(":", 1) for kv in row["side_of"].split(";") if kv)
+                first, t_first = row["first_picker"] or None, _opt(row["t_first_pick_s"])
+                r = TrialRecord(
+                    trial=int(row["trial"]),
+                    block=int(row["block"]),
+                    target=int(row["target"]),
+                    disc_y=float(row["disc_y"]),
+                    sides=sides,
+                    t_start=float(row["t_start_s"]),
+                    first_picker=first,
+                    t_first_pick=t_first,
+                    picks=[(t_first, first)] if first is not None and t_first is not None else [],
+                    passes=[(nan, a, nan, nan) for a in row["passers"].split(";") if a],
+                    completed=row["completed"] == "1",
+                    completed_by=row["completed_by"] or None,
+                    t_end=_opt(row["t_end_s"]),
+                )
+            except (KeyError, ValueError, TypeError) as e:
+                raise RunError(f"{tpath}:{n}: not a trial row ({e})") from None
+            by_trial[r.trial] = r
+            out.trials.append(r)
+            out.extra.append({})
+    if ppath.is_file():
+        with ppath.open(newline="") as fh:
+            for n, row in enumerate(csv.DictReader(fh), 2):
+                try:
+                    r = by_trial[int(row["trial"])]
+                    sample = (float(row["t_s"]), float(row["x_m"]), float(row["y_m"]), float(row["z_m"]))
+                except (KeyError, ValueError, TypeError) as e:
+                    raise RunError(f"{ppath}:{n}: not a path row ({e})") from None
+                r.paths.setdefault(row["actor"], []).append(sample)
+    return out
+
+
+def load_run(run: Path) -> RunRecords:
+    """Trial records from a records file, a run folder (``trials.jsonl``) or a
+    ``papac sim --out`` folder (``trials.csv``)."""
+    run = Path(run)
+    if run.is_dir() and not (run / RECORDS_NAME).is_file() and (run / "trials.csv").is_file():
+        return load_csv_run(run)
+    if run.is_file() and run.suffix == ".csv":
+        return load_csv_run(run.parent)
+    return load_records(run)
