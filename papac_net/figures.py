@@ -297,6 +297,15 @@ def fig_bridge(bridge: Series) -> Figure:
         on = np.array([m == mode for m in modes])
         if on.any():
             ax.fill_between(t, 0, 1, where=on, transform=ax.get_xaxis_transform(), color=colour, alpha=0.25, label=mode)
+    # S_p is huge while the human is unknown (a stale tracker stops the arm): keep the
+    # axis on the distances that happen and say what is off it.
+    sep, sp = np.asarray(bridge.values.get("separation_m", [])), np.asarray(bridge.values.get("s_p_m", []))
+    if len(sep):
+        top = 1.25 * max(float(np.percentile(sep, 99)), float(np.percentile(sp, 90)) if len(sp) else 0.0, 0.1)
+        ax.set_ylim(0, top)
+        off = float(np.mean(sp > top)) if len(sp) else 0.0
+        if off > 0:
+            ax.set_title(f"S_p above the axis {100 * off:.1f}% of the time (human unknown or fast)", fontsize=9)
     ax.set_xlabel("time since the recording started (s)")
     ax.set_ylabel("distance (m)")
     ax.legend(fontsize=8, loc="upper right")

@@ -159,14 +159,15 @@ def build_figures(inputs: Inputs, layout: Layout, agent: str) -> dict[str, Any]:
     return figs
 
 
-def _png(fig: Any) -> bytes:
+def _png(fig: Any, dpi: int) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
+    fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
 
 
-def write_report(inputs: Inputs, out: Path, layout: Layout, agent: str = "papac") -> dict[str, Any]:
-    """Write ``out/report.html`` and ``out/<figure>.png``; returns what was written."""
+def write_report(inputs: Inputs, out: Path, layout: Layout, agent: str = "papac", dpi: int = DPI) -> dict[str, Any]:
+    """Write ``out/report.html`` and ``out/<figure>.png`` (``dpi`` dots per inch);
+    returns what was written."""
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
@@ -192,7 +193,7 @@ def write_report(inputs: Inputs, out: Path, layout: Layout, agent: str = "papac"
         parts.append("</table>")
     written = []
     for stem, fig in figs.items():
-        png = _png(fig)
+        png = _png(fig, dpi)
         plt.close(fig)
         (out / f"{stem}.png").write_bytes(png)
         written.append(f"{stem}.png")
@@ -211,6 +212,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--recording", type=Path, default=None, help="an MCAP recording of the run (papac record)")
     p.add_argument("--agent", default="papac", help="the agent's id in the records (default: papac)")
     p.add_argument("--layout", type=Path, default=None, help="layout TOML (default: the shipped one)")
+    p.add_argument("--dpi", type=int, default=DPI, help=f"resolution of the figures (default {DPI})")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -219,7 +221,10 @@ def run(args: argparse.Namespace) -> int:
         inputs = find_inputs(args.run, args.recording)
     except RunError as e:
         raise SystemExit(f"error: {e}") from None
-    res = write_report(inputs, args.out, load_task_config(args.layout).layout, c.validate_id(args.agent, "agent"))
+    if not 20 <= args.dpi <= 600:
+        raise SystemExit(f"error: --dpi must be in 20..600, got {args.dpi}")
+    agent = c.validate_id(args.agent, "agent")
+    res = write_report(inputs, args.out, load_task_config(args.layout).layout, agent, args.dpi)
     res["seconds"] = round(time.perf_counter() - t0, 2)
     print(json.dumps(res))
     return 0
