@@ -1,9 +1,11 @@
 """``papac record``: every key of one table into an MCAP file (docs/recording.md).
 
 A plain Zenoh peer (no role, no liveliness token: it only listens) subscribed to
-``papac/<table>/**`` and to the table's liveliness tokens.  Zenoh's callbacks only queue
-``(key, bytes, receive time)``; one thread writes the file, draws the scene at
-``--scene-rate`` and ends a chunk every ``--flush`` seconds.  On SIGINT/SIGTERM (or
+``papac/<table>/**`` and to the table's liveliness tokens.  Samples wait in Zenoh's own
+FIFO (no Python, so no GIL, on Zenoh's receive path: a busy writer never makes a
+publisher drop); a reader thread stamps each with its receive time and queues it; the
+main thread writes the file, draws the scene at ``--scene-rate`` and ends a chunk every
+``--flush`` seconds.  On SIGINT/SIGTERM (or
 after ``--duration``) it closes the file and prints its summary as one JSON line.
 """
 
@@ -28,6 +30,10 @@ from papac_net.wire import contract as c
 from papac_net.wire.session import add_zenoh_args, session_from_args
 
 log = logging.getLogger("papac.record")
+
+#: Samples Zenoh holds for the reader thread; when full, Zenoh's receive path waits
+#: (back-pressure to the publishers) rather than dropping.
+FIFO_SAMPLES = 1 << 16
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
@@ -56,18 +62,25 @@ def run(args: argparse.Namespace) -> int:
     inbox: collections.deque[tuple[int, str, bytes, int]] = collections.deque()
     SAMPLE, LIVE = 0, 1
 
-    def on_sample(s: Any) -> None:
-        if s.kind == zenoh.SampleKind.PUT:
-            inbox.append((SAMPLE, str(s.key_expr), s.payload.to_bytes(), time.time_ns()))
-
     def on_live(s: Any) -> None:
         inbox.append((LIVE, str(s.key_expr), b"" if s.kind == zenoh.SampleKind.DELETE else b"1", time.time_ns()))
 
     session = session_from_args(args)
-    subs = [
-        session.declare_subscriber(c.table_keys(args.table), on_sample),
-        session.liveliness().declare_subscriber(f"{c.ROOT}/{args.table}/alive/**", on_live, history=True),
-    ]
+    sub = session.declare_subscriber(c.table_keys(args.table), zenoh.handlers.FifoChannel(FIFO_SAMPLES))
+    live = session.liveliness().declare_subscriber(f"{c.ROOT}/{args.table}/alive/**", on_live, history=True)
+
+    def read() -> None:
+        put = zenoh.SampleKind.PUT
+        try:
+            while True:
+                s = sub.recv()
+                if s.kind == put:
+                    inbox.append((SAMPLE, str(s.key_expr), s.payload.to_bytes(), time.time_ns()))
+        except zenoh.ZError:  # the session closed and the FIFO is empty: done
+            pass
+
+    reader = threading.Thread(target=read, name="record-reader", daemon=True)
+    reader.start()
     log.info("recording %s to %s", c.table_keys(args.table), args.out)
     scene_period, flush_period = 1.0 / args.scene_rate, args.flush
     t0 = time.monotonic()
@@ -96,12 +109,14 @@ def run(args: argparse.Namespace) -> int:
                 break
             stopping.wait(0.005)
     finally:
-        for s in subs:
-            try:
-                s.undeclare()
-            except Exception:  # gone with the session already: nothing to release
-                pass
+        try:
+            live.undeclare()
+        except Exception:  # gone with the session already: nothing to release
+            pass
+        # Closing the session ends the reader's recv once the FIFO is empty (undeclaring
+        # the subscriber under a blocked recv is refused).
         session.close()
+        reader.join(5)
         drain()  # what arrived before the subscribers went
         summ = rec.close()
     print(json.dumps(summ), flush=True)
