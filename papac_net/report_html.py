@@ -137,8 +137,9 @@ TEXT = {
 }
 
 
-def build_figures(inputs: Inputs, layout: Layout, agent: str) -> dict[str, Any]:
-    """Figure stem -> matplotlib Figure, for whatever the inputs hold."""
+def build_figures(inputs: Inputs, layout: Layout, agent: str, recording: RecordingData | None = None) -> dict[str, Any]:
+    """Figure stem -> matplotlib Figure, for whatever the inputs hold (``recording``:
+    the recording already loaded, else it is read here)."""
     from papac_net import figures as f
 
     figs: dict[str, Any] = {}
@@ -151,7 +152,7 @@ def build_figures(inputs: Inputs, layout: Layout, agent: str) -> dict[str, Any]:
         figs["targets"] = f.fig_targets(trials, layout, agent)
         figs["times"] = f.fig_times(trials)
     if inputs.recording is not None:
-        data = load_recording(inputs.recording, agent)
+        data = recording if recording is not None else load_recording(inputs.recording, agent)
         if data.agent_state.t:
             figs["decision"] = f.fig_decision(data.agent_state, data.trial_starts)
         if data.bridge.t:
@@ -171,7 +172,8 @@ def write_report(inputs: Inputs, out: Path, layout: Layout, agent: str = "papac"
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    figs = build_figures(inputs, layout, agent)
+    data = load_recording(inputs.recording, agent) if inputs.recording is not None else None
+    figs = build_figures(inputs, layout, agent, data)
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'><title>papac report</title>",
         "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}"
@@ -191,6 +193,9 @@ def write_report(inputs: Inputs, out: Path, layout: Layout, agent: str = "papac"
         )
         parts += ["<tr>" + "".join(f"<td>{html.escape(x)}</td>" for x in row) + "</tr>" for row in rows]
         parts.append("</table>")
+    if data is not None and data.counters:
+        counts = ", ".join(f"{html.escape(k)} {v}" for k, v in sorted(data.counters.items()))
+        parts.append(f"<p>Motion bridge counters at the end of the recording: {counts}.</p>")
     written = []
     for stem, fig in figs.items():
         png = _png(fig, dpi)

@@ -142,3 +142,5 @@ def test_a_recorded_session_with_a_bridge_gives_the_decision_and_bridge_figures(
         _check_figure(name, figs[name], tmp_path / f"{name}.png")
     res = json.loads(_papac("report", str(run / "run.mcap"), "--out", str(tmp_path / "rep")).stdout.splitlines()[-1])
     assert {"decision.png", "bridge.png", "paths.png"} <= set(res["figures"])
+    page = (tmp_path / "rep" / "report.html").read_text()
+    assert "Motion bridge counters" in page and "protective_stops" in page and "watchdog_stops" in page
