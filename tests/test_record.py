@@ -8,6 +8,8 @@ import json
 import math
 import re
 import signal
+import subprocess
+import sys
 import time
 
 import msgpack
@@ -278,3 +280,25 @@ def test_a_recorder_killed_with_sigkill_leaves_a_readable_file(procs, children, 
     assert msgs[-1].log_time >= killed_ns - 1_500_000_000, (killed_ns - msgs[-1].log_time) / 1e9
     span = (msgs[-1].log_time - msgs[0].log_time) / 1e9
     assert len(msgs) >= 0.8 * span * rate and span > 1.0
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["record", "--out", "{tmp}/r.mcap", "--flush", "5"], "--flush must be in (0, 1] s"),
+        (["record", "--out", "{tmp}/r.mcap", "--table", "bad/table"], "table must match"),
+        (["replay", "{tmp}/nowhere.mcap"], "no such file"),
+        (["replay", "{tmp}/nowhere.mcap", "--speed", "0"], "--speed must be > 0"),
+        (["report", "{tmp}/nowhere", "--out", "{tmp}/rep"], "no such records file"),
+    ],
+)
+def test_bad_arguments_get_one_line_errors(tmp_path, argv, says):
+    res = subprocess.run(
+        [sys.executable, "-m", "papac_net.cli", *(a.format(tmp=tmp_path) for a in argv)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode != 0 and says in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr
+    assert not (tmp_path / "r.mcap").exists()

@@ -64,10 +64,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
-    if not args.file.is_file():
-        raise SystemExit(f"error: {args.file}: no such file")
     if not args.speed > 0:
         raise SystemExit(f"error: --speed must be > 0, got {args.speed}")
+    if not args.file.is_file():
+        raise SystemExit(f"error: {args.file}: no such file")
     rec = reader.read(args.file)
     if rec.truncated:
         log.warning("%s is cut short (%s): replaying its %d complete messages", args.file, rec.error, len(rec.messages))
