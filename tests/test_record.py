@@ -17,7 +17,7 @@ import pytest
 from netutil import GOOD, endpoint, malformed, records, wait_for
 
 from papac_net.record import reader, schemas
-from papac_net.record.recorder import LIVELINESS_TOPIC, SCENE_TOPIC, SeqTracker
+from papac_net.record.recorder import LIVELINESS_TOPIC, SCENE_TOPIC, Recorder, SeqTracker
 from papac_net.record.scene import scene_update
 from papac_net.task import load_task_config
 from papac_net.wire import contract as c
@@ -302,3 +302,24 @@ def test_bad_arguments_get_one_line_errors(tmp_path, argv, says):
     assert res.returncode != 0 and says in res.stderr, res.stderr
     assert "Traceback" not in res.stderr
     assert not (tmp_path / "r.mcap").exists()
+
+
+def test_the_recorder_keeps_payloads_it_cannot_decode_and_keys_outside_the_contract(tmp_path):
+    path = tmp_path / "odd.mcap"
+    rec = Recorder(path, load_task_config(None).layout, "t1")
+    hand = c.tracker_hand_key("t1", "human")
+    good = encode("tracker_hand", seq=0, t=1700000000.5, p=[0.1, 0.2, 0.0])
+    bad = malformed("tracker_hand")["nan"]
+    rec.sample(hand, good, 1_700_000_001_000_000_000)
+    rec.sample(hand, bad, 1_700_000_002_000_000_000)
+    rec.sample("papac/t1/something/new", b"\x01\x02", 1_700_000_003_000_000_000)
+    summ = rec.close()
+    assert summ["invalid"] == 2 and summ["messages"] == 3 and summ["keys"][hand]["invalid"] == 1
+    got = reader.read(path)
+    msgs = {(ch.topic, m.data): (ch, m) for ch, m in got.messages}
+    ch, m = msgs[(hand, good)]
+    assert m.publish_time == 1_700_000_000_500_000_000 and m.log_time == 1_700_000_001_000_000_000
+    ch, m = msgs[(hand, bad)]  # kept byte for byte; its publish time is its receive time
+    assert m.publish_time == m.log_time == 1_700_000_002_000_000_000
+    ch, m = msgs[("papac/t1/something/new", b"\x01\x02")]
+    assert ch.schema_id == 0 and ch.message_encoding == "msgpack"

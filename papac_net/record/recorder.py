@@ -45,7 +45,8 @@ SUMMARY_NAME = "papac.summary"
 
 @dataclass
 class KeyStats:
-    """What arrived on one key: messages, payloads that do not decode, gaps in ``seq``
+    """What arrived on one key: messages, payloads that do not decode (every payload
+    of a key outside the contract counts here too), gaps in ``seq``
     (messages lost between two that arrived), and publisher restarts (``seq`` going
     back: a new publisher session, not a loss)."""
 
