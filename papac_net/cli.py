@@ -113,6 +113,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from papac_net.bench_codec import bench_codec
 
         out = bench_codec()
+    elif args.what == "web":
+        from papac_net.web.bench import bench_web
+
+        out = bench_web(samples=args.samples if args.samples != DEFAULT_SAMPLES else 1000)
+    elif args.what == "record":
+        from papac_net.record.bench import bench_record
+
+        out = bench_record(seconds=args.seconds)
     else:
         out = bench.bench_sim(trials=args.trials, seed=args.seed)
     print(json.dumps(out))
@@ -126,6 +134,8 @@ def cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+DEFAULT_SAMPLES = 6000
+
 #: papac_net's own node-like subcommands: (name, module with add_args and run).
 NODE_COMMANDS: tuple[tuple[str, str], ...] = (
     ("task", "papac_net.nodes.task_node"),
@@ -134,6 +144,10 @@ NODE_COMMANDS: tuple[tuple[str, str], ...] = (
     ("ctl", "papac_net.nodes.ctl"),
     ("web", "papac_net.web.node"),
     ("play", "papac_net.web.play"),
+    ("record", "papac_net.record.node"),
+    ("replay", "papac_net.record.replay"),
+    ("export", "papac_net.export"),
+    ("report", "papac_net.report_html"),
 )
 
 
@@ -155,10 +169,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(fn=cmd_fidelity)
 
     p = sub.add_parser("bench", help="benchmarks: one JSON line of figures")
-    p.add_argument("what", choices=("step", "sim", "latency", "loop", "codec"), help="which benchmark")
-    p.add_argument("--seconds", type=float_in(0, 3600, lo_open=True), default=30.0, help="loop: how long to measure")
+    p.add_argument("what", choices=("step", "sim", "latency", "loop", "codec", "web", "record"), help="which benchmark")
+    p.add_argument(
+        "--seconds", type=float_in(0, 3600, lo_open=True), default=30.0, help="loop and record: how long to measure"
+    )
     p.add_argument("--driver", choices=("avatar", "sim-arm"), default="sim-arm", help="loop: the driver")
-    p.add_argument("--samples", type=int_in(1, 10**6), default=6000, help="latency: samples to send")
+    p.add_argument(
+        "--samples", type=int_in(1, 10**6), default=DEFAULT_SAMPLES, help="latency (6000) and web (1000): samples"
+    )
     p.add_argument("--trials", type=int_in(1), default=None, help="sim: trials (default: the protocol's)")
     p.add_argument("--seed", type=int, default=0, help="sim: seed")
     p.set_defaults(fn=cmd_bench)
