@@ -35,6 +35,7 @@ def test_replay_releases_samples_at_their_original_timing(tmp_path):
         ("t_s,actor,x_m,y_m,z_m\n1,a,0,zero,0\n", "not a number"),
         ("t_s,actor,x_m,y_m,z_m\n2,a,0,0,0\n1,a,0,0,0\n", "backwards"),
         ("t_s,actor,x_m,y_m,z_m\n1,a,nan,0,0\n", "non-finite"),
+        ("t_s,actor,x_m,y_m,z_m\n1,a,0,0\n", "short row"),
     ],
 )
 def test_replay_refuses_bad_files_clearly(tmp_path, text, match):
@@ -95,3 +96,19 @@ def test_sim_source_reports_at_its_rate_and_reaches_for_a_free_disc():
     d0 = ((start[0] + 0.6) ** 2 + (start[1] - 0.5) ** 2) ** 0.5
     d1 = ((end[0] + 0.6) ** 2 + (end[1] - 0.5) ** 2) ** 0.5
     assert d1 < 0.3 * d0  # the human (nearer than PAPAc) went for the disc
+
+
+def test_a_sim_output_replays_as_the_tracked_person(tmp_path):
+    """``papac sim --out`` names the simulated person ``partner``; ``--from-actor`` replays
+    those rows as the networked ``human``, and a file without the actor is refused."""
+    import argparse
+
+    from bridges.tracker.sources import replay
+
+    f = tmp_path / "paths.csv"
+    f.write_text("trial,actor,t_s,x_m,y_m,z_m\n0,partner,1.0,0.1,0.7,0.0\n0,papac,1.0,0.3,0.1,0.0\n")
+    args = argparse.Namespace(file=f, actor="human", from_actor="partner", loop=False)
+    src = replay.make(args)
+    assert [(s.actor, s.p) for s in src.poll(0.0, World())] == [("human", (0.1, 0.7, 0.0))]
+    with pytest.raises(ValueError, match="no samples for actor 'human'"):
+        replay.make(argparse.Namespace(file=f, actor="human", from_actor=None, loop=False))

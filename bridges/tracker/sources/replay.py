@@ -57,7 +57,8 @@ class ReplaySource:
                     raise ValueError(f"{path}:{i}: time goes backwards ({t} after {self.rows[-1][0]})")
                 self.rows.append((t, Sample(rename_to or row["actor"], p)))
         if not self.rows:
-            raise ValueError(f"{path}: no samples" + (f" for actor {actor!r}" if actor else ""))
+            which = f" for actor {actor!r} (--from-actor names the file's actor)" if actor else ""
+            raise ValueError(f"{path}: no samples{which}")
         self.loop = loop
         self._t0_file = self.rows[0][0]
         self._t0: float | None = None
@@ -87,10 +88,16 @@ def add_args(g: argparse._ArgumentGroup) -> None:
     """``--source replay`` options."""
     g.add_argument("--file", type=input_file, default=None, help="replay: CSV with t_s, actor, x_m, y_m, z_m")
     g.add_argument("--loop", action="store_true", help="replay: start again at the end")
+    g.add_argument(
+        "--from-actor",
+        default=None,
+        help="replay: the file's actor to replay as --actor (default: --actor; `papac sim --out` names the "
+        "simulated person `partner`)",
+    )
 
 
 def make(args: argparse.Namespace) -> ReplaySource:
     """The ``papac.tracker_sources`` plug-in ``replay``: a recorded CSV, in its own time."""
     if args.file is None:
         raise ValueError("needs --file")
-    return ReplaySource(args.file, actor=args.actor, loop=args.loop)
+    return ReplaySource(args.file, actor=args.from_actor or args.actor, loop=args.loop, rename_to=args.actor)
