@@ -14,7 +14,7 @@ import time
 
 import msgpack
 import pytest
-from netutil import GOOD, endpoint, malformed, records, wait_for
+from netutil import GOOD, endpoint, free_tcp_port, malformed, records, wait_for
 
 from papac_net.record import reader, schemas
 from papac_net.record.recorder import LIVELINESS_TOPIC, SCENE_TOPIC, Recorder, SeqTracker
@@ -323,3 +323,55 @@ def test_the_recorder_keeps_payloads_it_cannot_decode_and_keys_outside_the_contr
     assert m.publish_time == m.log_time == 1_700_000_002_000_000_000
     ch, m = msgs[("papac/t1/something/new", b"\x01\x02")]
     assert ch.schema_id == 0 and ch.message_encoding == "msgpack"
+
+
+def test_a_demo_with_record_makes_a_whole_file_that_replay_plays(tmp_path, sessions, watch):
+    """``papac demo --record`` with the motion bridge in the loop (1 kHz commands): the file
+    reads back whole, with a channel for every key the session used and the recorder's
+    loss accounting; ``papac replay`` puts it back on another table."""
+    run, mcap_path = tmp_path / "run", tmp_path / "run" / "run.mcap"
+    out = subprocess.run(
+        [sys.executable, "-m", "papac_net.cli", "demo", "--trials", "3", "--driver", "avatar", "--record",
+         str(mcap_path), "--out", str(run), "--json", "--timeout", "240"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    watch.add_text("demo", out.stdout + out.stderr)
+    watch.add_dir(run)
+    assert out.returncode == 0, out.stderr[-3000:]
+    rec = reader.read(mcap_path)
+    assert not rec.truncated, rec.error
+    topics = rec.by_topic()
+    for kind_key in (
+        "task/state",
+        "task/events",
+        "tracker/human/hand",
+        "agent/papac/setpoint",
+        "agent/papac/state",
+        "hand/papac/actual",
+        "bridge/papac/state",
+        "bridge/papac/command",
+        "status/task/table",
+    ):
+        assert f"papac/demo/{kind_key}" in topics, sorted(topics)
+    assert len(topics["papac/demo/bridge/papac/command"]) > 1000  # the 1 kHz stream
+    summary = reader.summary(mcap_path)
+    assert summary is not None and summary["messages"] > 5000
+    print(f"\ndemo --record: {summary['messages']} messages, gaps {summary['gaps']}, lost {summary['lost']}")
+    # Publishers on a starved machine may drop (Zenoh's congestion control); the recorder
+    # counts each such gap. On a quiet machine this is 0 (docs/recording.md).
+    assert summary["lost"] <= 0.005 * summary["messages"], summary
+    # Replayed on another table at 4x: a subscriber there gets the task's states, decodable.
+    port = free_tcp_port()
+    s = sessions(listen=[endpoint(port)], connect=[])
+    got: list[bytes] = []
+    s.declare_subscriber("papac/other/task/state", lambda smp: got.append(smp.payload.to_bytes()))
+    replay = subprocess.run(
+        [sys.executable, "-m", "papac_net.cli", "replay", str(mcap_path), "--table", "other", "--speed", "4",
+         "--connect", endpoint(port), "--listen", "tcp/127.0.0.1:0"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    watch.add_text("replay", replay.stdout + replay.stderr)
+    assert replay.returncode == 0, replay.stderr[-2000:]
+    want = len(topics["papac/demo/task/state"])
+    assert wait_for(lambda: len(got) >= 0.95 * want, 10), (len(got), want)
+    assert all(decode("task_state", b).v == 1 for b in got)

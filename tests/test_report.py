@@ -15,6 +15,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 from netutil import records, wait_for
+from webutil import CHROMIUM, Console, launch
 
 from papac_net import figures as f
 from papac_net.model import ModelParams
@@ -144,3 +145,30 @@ def test_a_recorded_session_with_a_bridge_gives_the_decision_and_bridge_figures(
     assert {"decision.png", "bridge.png", "paths.png"} <= set(res["figures"])
     page = (tmp_path / "rep" / "report.html").read_text()
     assert "Motion bridge counters" in page and "protective_stops" in page and "watchdog_stops" in page
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason=f"{CHROMIUM} not installed (apt-get install chromium)")
+def test_the_report_opens_in_chromium_with_every_figure_drawn(sim_run, tmp_path):
+    """The HTML is self-contained: opened from disk in headless Chromium, with the
+    network cut, it loads without console errors and every embedded figure decodes."""
+    from playwright.sync_api import sync_playwright
+
+    res = write_report(find_inputs(sim_run / "json"), tmp_path / "rep", LAYOUT)
+    with sync_playwright() as pw:
+        browser = launch(pw)
+        try:
+            page = browser.new_page()
+            console = Console(page)
+            page.route(
+                "**/*", lambda route: route.continue_() if route.request.url.startswith("file:") else route.abort()
+            )
+            page.goto((tmp_path / "rep" / "report.html").resolve().as_uri())
+            sizes = page.eval_on_selector_all(
+                "img", "imgs => imgs.map(i => [i.complete, i.naturalWidth, i.naturalHeight])"
+            )
+            text = page.inner_text("body")
+        finally:
+            browser.close()
+    assert console.errors == []
+    assert len(sizes) == len(res["figures"]) and all(ok and w > 100 and h > 100 for ok, w, h in sizes), sizes
+    assert "2.91 s" in text  # the paper's table is on the page
