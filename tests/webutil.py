@@ -14,14 +14,9 @@ from typing import Any
 
 from netutil import free_tcp_port, wait_for
 
+from papac_net.web.bench import CHROMIUM_ARGS  # one list of the flags this machine needs
+
 CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--no-first-run",
-    "--disable-sync",
-]
 #: The table top's colour on the page (scene.js TABLE_COLOUR), RGB.
 TABLE_RGB = (0xC8, 0xA4, 0x6E)
 VIEWPORT = {"width": 1000, "height": 700}
