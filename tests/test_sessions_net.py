@@ -112,7 +112,7 @@ def test_another_sessions_file_is_refused_naming_what_differs(tmp_path, watch):
     out = run_task(*task_args(rec, 4, 5), "--participant", "P07", "--table", "refuse")
     assert out.returncode == 2 and "participant" in out.stderr
     out = run_task(*task_args(rec, 4, 5), "--participant", "P 07/x", "--table", "refuse")
-    assert out.returncode == 2 and "identifier" in out.stderr and "Traceback" not in out.stderr
+    assert out.returncode == 2 and "argument --participant" in out.stderr and "Traceback" not in out.stderr
     out = run_task(*task_args(rec, 5, 5), "--table", "refuse")
     assert out.returncode == 2 and "differs in trials" in out.stderr
 

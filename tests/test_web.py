@@ -16,7 +16,18 @@ import pytest
 import websockets
 from netutil import free_tcp_port, records, wait_for
 from websockets.sync.client import connect as ws_connect
-from webutil import CHROMIUM, TABLE_RGB, Person, close_to, launch, open_page, pixel, start_stack, url_from
+from webutil import (
+    CHROMIUM,
+    TABLE_RGB,
+    Person,
+    close_to,
+    launch,
+    open_page,
+    pixel,
+    settled_pixel,
+    start_stack,
+    url_from,
+)
 
 from papac_net.task import load_task_config
 from papac_net.web import inbound
@@ -63,7 +74,8 @@ def test_page_loads_without_errors_and_draws_the_table(procs, tmp_path, browser)
     inside = [(0.0, 0.418), (-0.4, 0.2), (0.3, 0.45), (0.75, 0.3)]
     for x, y in inside:
         s = page.evaluate("([x, y]) => window.papac.tableToScreen(x, y)", [x, y])
-        assert close_to(pixel(page, s["x"], s["y"]), TABLE_RGB), (x, y, pixel(page, s["x"], s["y"]))
+        got = settled_pixel(page, s["x"], s["y"], TABLE_RGB)
+        assert close_to(got, TABLE_RGB), (x, y, got)
     far = page.evaluate("window.papac.tableToScreen(0, -1.5)")  # off the table, in front of it
     assert not close_to(pixel(page, far["x"], min(far["y"], 690)), TABLE_RGB)
     # A target is drawn in its colour where tableToScreen says (red is target 0).
@@ -75,7 +87,8 @@ def test_page_loads_without_errors_and_draws_the_table(procs, tmp_path, browser)
     page.wait_for_timeout(200)
     for x, y in inside:
         s = page.evaluate("([x, y]) => window.papac.tableToScreen(x, y)", [x, y])
-        assert close_to(pixel(page, s["x"], s["y"]), TABLE_RGB), ("top-down", x, y)
+        got = settled_pixel(page, s["x"], s["y"], TABLE_RGB)
+        assert close_to(got, TABLE_RGB), ("top-down", x, y, got)
     assert console.errors == []
     page.close()
 

@@ -116,7 +116,11 @@ class Person:
             if disc["holder"] == self.actor:
                 goal, want_down = tuple(st["target"]["p"]), True
             elif disc["holder"] is None:
-                mine = trial % 2 == 0 or disc["passed_by"] is not None or time.monotonic() - started > 6.0
+                # A disc it passed itself it leaves to PAPAc (the passer does not take it back).
+                passed_by = disc["passed_by"]
+                mine = passed_by != self.actor and (
+                    trial % 2 == 0 or passed_by is not None or time.monotonic() - started > 6.0
+                )
                 if mine:
                     goal = (dx, dy)
                     # Down only when over the disc: a pass is a release, a pick a press.
@@ -149,3 +153,17 @@ class Person:
 def url_from(text: str) -> str | None:
     m = re.search(r"(http://127\.0\.0\.1:\d+/\?token=[A-Za-z0-9_-]+)", text)
     return m.group(1) if m else None
+
+
+def settled_pixel(
+    page: Any, x: float, y: float, want: tuple[int, int, int], timeout: float = 3.0
+) -> tuple[int, int, int]:
+    """The canvas's RGB at (x, y), read until it is close to ``want`` or ``timeout`` (s)
+    passes: the page lowers its drawing resolution when frames are slow, and the frame
+    right after a resize can be blank."""
+    got = pixel(page, x, y)
+    t_end = time.monotonic() + timeout
+    while not close_to(got, want) and time.monotonic() < t_end:
+        page.wait_for_timeout(50)
+        got = pixel(page, x, y)
+    return got
