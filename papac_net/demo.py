@@ -10,6 +10,11 @@ restarted task resumes the session from its records (docs/sessions.md).  The run
 gets ``session.json``, ``layout.toml`` and ``params.toml`` (what ran, with what).
 ``--record FILE`` adds a recorder child (``papac record``), supervised like the others
 and stopped last.
+
+Every file a child would read (``--params``, ``--layout``, ``--motion-config``) is
+loaded here first, so a bad one ends the demo with one line naming the key and the
+reason (exit 2) before any child starts.  A child that dies is reported with the last
+lines of its log.  When stderr is not a terminal, a progress line replaces the bar.
 """
 
 from __future__ import annotations
@@ -28,12 +33,55 @@ from pathlib import Path
 
 from papac_net import plugins
 from papac_net.argtypes import float_in, identifier, input_file, int_in, output_dir
-from papac_net.model import SubMovement
+from papac_net.config import load_toml
+from papac_net.model import ModelParams, SubMovement
 from papac_net.nodes.task_node import add_study_args, read_trials
 from papac_net.plugins import load
 from papac_net.sim import AGENT, SimResult, summarise
 
 AGENT_ID, HUMAN_ID = AGENT, "human"
+
+#: Lines of a dead child's log shown with the report of its death.
+LOG_TAIL_LINES = 20
+
+
+def log_tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
+    """The last ``lines`` lines of the log file ``path`` ("" when it is unreadable)."""
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return ""
+    return "\n".join(text.splitlines()[-lines:])
+
+
+def death_report(prog: str, name: str, rc: int, log_path: Path) -> str:
+    """What ``prog`` prints when its child ``name`` exited with ``rc``: the exit code,
+    the log's path and its last lines, indented."""
+    tail = log_tail(log_path)
+    head = f"{prog}: {name} died (exit {rc}); see {log_path}"
+    if not tail:
+        return head + " (its log is empty)"
+    shown = "\n".join("    " + line for line in tail.splitlines())
+    return f"{head}; its last lines:\n{shown}"
+
+
+def validate_inputs(args: argparse.Namespace):  # noqa: ANN201 (TaskConfig: imported lazily)
+    """Load every configuration file the children would read, in this process.
+
+    Returns the task configuration (layout and protocol).  ConfigError (exit 2 from the
+    ``papac`` command, one line naming the file, the key and the reason) for a bad
+    ``--params``, ``--layout`` or ``--motion-config``, before anything is started.
+    """
+    from papac_net.task import load_task_config
+
+    load_toml(ModelParams, getattr(args, "params", None))
+    cfg = load_task_config(getattr(args, "layout", None))
+    motion_config = getattr(args, "motion_config", None)
+    if motion_config is not None:
+        # The bridge's configuration class is its plug-in's: papac_net never imports bridges.
+        _, default = plugins.load("papac.parameters", "motion")()
+        load_toml(type(default), motion_config)
+    return cfg
 
 
 def free_port() -> int:
@@ -184,7 +232,6 @@ def build_children(args: argparse.Namespace, run_dir: Path, port: int) -> list[C
 
 def write_run_info(args: argparse.Namespace, run_dir: Path) -> None:
     """``session.json``, ``layout.toml`` and ``params.toml`` in the run folder."""
-    from papac_net.model import ModelParams
     from papac_net.task.layout import default_layout_path
     from papac_net.task.session_info import write_config_copy, write_session_json
 
@@ -203,10 +250,9 @@ def write_run_info(args: argparse.Namespace, run_dir: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from papac_net.report import results_table
-    from papac_net.task import load_task_config
+    from papac_net.report import Progress, results_table
 
-    cfg = load_task_config(args.layout)
+    cfg = validate_inputs(args)
     total = args.trials if args.trials is not None else cfg.protocol.blocks * cfg.protocol.trials_per_block
     run_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="papac-demo-"))
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -219,10 +265,13 @@ def run(args: argparse.Namespace) -> int:
     by_name = {ch.name: ch for ch in children}
     print(f"papac demo: {total} trials, logs and records in {run_dir}", file=sys.stderr)
     bar = None
+    progress = None
     if sys.stderr.isatty():
         from tqdm import tqdm
 
         bar = tqdm(total=total + cfg.protocol.practice_trials, unit="trial", desc="papac demo", file=sys.stderr)
+    else:
+        progress = Progress("papac demo", total, sys.stderr)
     interrupted = False
 
     def on_sigint(signum, frame):  # noqa: ANN001
@@ -248,9 +297,12 @@ def run(args: argparse.Namespace) -> int:
             watch = watch_mod.CommandWatch(args.table, args.motion_config, port, AGENT_ID, HUMAN_ID)
         while not interrupted:
             time.sleep(0.2)
-            n = len(read_records(run_dir / "trials.jsonl"))
+            recs = read_records(run_dir / "trials.jsonl")
+            n = len(recs)
             if bar is not None and n != done_count:
                 bar.update(n - done_count)
+            if progress is not None:
+                progress.update(recs, AGENT_ID)
             done_count = n
             task = by_name["task"].proc
             if task is not None and task.poll() == 0:
@@ -259,7 +311,7 @@ def run(args: argparse.Namespace) -> int:
                 rc = ch.proc.poll() if ch.proc else None
                 if rc is None:
                     continue
-                print(f"papac demo: {ch.name} died (exit {rc}); see {ch.log_path}", file=sys.stderr)
+                print(death_report("papac demo", ch.name, rc, ch.log_path), file=sys.stderr, flush=True)
                 if args.restart and ch.restarts < args.max_restarts:
                     ch.restarts += 1
                     print(f"papac demo: restarting {ch.name} ({ch.restarts}/{args.max_restarts})", file=sys.stderr)
