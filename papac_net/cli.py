@@ -7,7 +7,7 @@ import importlib
 import json
 import math
 import sys
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from papac_net import plugins
 from papac_net.argtypes import float_in, input_file, int_in, output_dir
@@ -41,8 +41,12 @@ def _sim_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", type=input_file, default=None, help="model parameters TOML (default: built in)")
 
 
+#: Runs of at least this many trials print progress lines when stderr is not a terminal.
+PROGRESS_MIN_TRIALS = 50
+
+
 def cmd_sim(args: argparse.Namespace) -> int:
-    from papac_net.report import results_table
+    from papac_net.report import Progress, results_table
     from papac_net.sim import run_sim, summarise
     from papac_net.task.record import write_paths_csv, write_trials_csv
 
@@ -53,12 +57,15 @@ def cmd_sim(args: argparse.Namespace) -> int:
         from tqdm import tqdm
 
         bar = tqdm(total=total, unit="trial", desc="papac sim", file=sys.stderr)
+    lines = Progress("papac sim", total, sys.stderr) if bar is None and total >= PROGRESS_MIN_TRIALS else None
     last = [0]
 
     def progress(n: int) -> None:
         if bar is not None:
             bar.update(n - last[0])
             last[0] = n
+        elif lines is not None:
+            lines.tick(n)  # run_sim reports only the count: no pick share until the summary
 
     res = run_sim(
         params, cfg, trials=args.trials, seed=args.seed, partner=args.partner, progress=progress, agent_model=args.agent
@@ -86,12 +93,21 @@ def _one_session(job: tuple) -> dict[str, object]:
 
 
 def cmd_fidelity(args: argparse.Namespace) -> int:
-    from papac_net.report import fidelity_table
+    from papac_net.report import Progress, fidelity_table
 
     params, cfg = _load(args)
     jobs = [(params, cfg, args.trials, s, args.partner, args.agent) for s in range(args.seed, args.seed + args.seeds)]
+    # One line per finished session (and every 30 s) in a log; a bar would be noise there.
+    lines = None if sys.stderr.isatty() else Progress("papac fidelity", len(jobs), sys.stderr, every=1, unit="sessions")
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
-        summaries = list(ex.map(_one_session, jobs))
+        futures = [ex.submit(_one_session, job) for job in jobs]
+        done: list[dict[str, object]] = []
+        for fut in as_completed(futures):
+            done.append(fut.result())
+            if lines is not None:  # the sessions' mean pick share so far
+                shares = [float(d["agent_pick_share"]) for d in done if not math.isnan(float(d["agent_pick_share"]))]
+                lines.tick(len(done), sum(shares) / len(shares) if shares else math.nan)
+        summaries = [f.result() for f in futures]  # in seed order
     print(fidelity_table(summaries))
     if args.json:
         print(json.dumps([_jsonable(s) for s in summaries]))

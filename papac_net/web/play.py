@@ -4,6 +4,8 @@ Starts the task, the agent and ``papac web`` as supervised processes (with ``--d
 the motion bridge too, and the agent ``--bridged``), prints the page's URL with the
 run's token, waits for the session to end (or Ctrl-C) and prints the results table
 beside the paper's.  The person's hand is the actor ``human``; the page is its tracker.
+``--params`` and ``--layout`` are loaded here first: a bad file ends in one line naming
+the key and the reason (exit 2), before any child starts.
 """
 
 from __future__ import annotations
@@ -20,7 +22,17 @@ from pathlib import Path
 
 from papac_net import plugins
 from papac_net.argtypes import float_in, identifier, input_file, int_in, output_dir, output_file, port
-from papac_net.demo import AGENT_ID, HUMAN_ID, Child, free_port, papac_argv, read_records, read_submovements
+from papac_net.demo import (
+    AGENT_ID,
+    HUMAN_ID,
+    Child,
+    death_report,
+    free_port,
+    papac_argv,
+    read_records,
+    read_submovements,
+    validate_inputs,
+)
 from papac_net.sim import SimResult, summarise
 
 #: How long the web node may take to start serving before the URL is printed anyway (s).
@@ -59,10 +71,9 @@ def build_children(args: argparse.Namespace, run_dir: Path, zport: int, token: s
 
 
 def run(args: argparse.Namespace) -> int:
-    from papac_net.report import results_table
-    from papac_net.task import load_task_config
+    from papac_net.report import Progress, results_table
 
-    cfg = load_task_config(args.layout)
+    cfg = validate_inputs(args)
     total = args.trials if args.trials is not None else cfg.protocol.blocks * cfg.protocol.trials_per_block
     run_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="papac-play-"))
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -97,10 +108,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"papac play: open http://{host}:{args.port}/?token={token}", flush=True)
         print(f"papac play: {total} trials; logs in {run_dir}, records in {args.records}", file=sys.stderr, flush=True)
         done = -1
+        progress = None if sys.stderr.isatty() else Progress("papac play", total, sys.stderr)
         while not stop:
             time.sleep(0.2)
-            n = len(read_records(args.records))
-            if n != done:
+            recs = read_records(args.records)
+            n = len(recs)
+            if progress is not None:
+                progress.update(recs, AGENT_ID)
+            elif n != done:
                 done = n
                 print(f"papac play: {n} of {total} trials", file=sys.stderr, flush=True)
             task = children[0].proc
@@ -109,9 +124,8 @@ def run(args: argparse.Namespace) -> int:
             dead = [ch for ch in children if ch.proc is not None and ch.proc.poll() is not None]
             if dead:
                 failed = dead[0].name
-                print(
-                    f"papac play: {failed} died (exit {dead[0].proc.poll()}); see {dead[0].log_path}", file=sys.stderr
-                )
+                rc = dead[0].proc.poll()
+                print(death_report("papac play", failed, rc, dead[0].log_path), file=sys.stderr, flush=True)
                 break
             if args.timeout and time.monotonic() - t0 > args.timeout:
                 print(f"papac play: timed out after {args.timeout:.0f} s", file=sys.stderr)
