@@ -15,22 +15,28 @@ from papac_net.config import check_params, param
 FW = "Fajen & Warren 2003 form; retuned for hand scale (docs/fidelity.md)"
 CAL = "calibrated on the 2 x 150 protocol (docs/fidelity.md)"
 
+# Every number with a physical meaning has a range that refuses absurd values (a typo, a
+# wrong unit).  Damping b and stiffness k of eqs 6 and 7 are bounded so the 1 ms
+# semi-implicit Euler step stays stable (b dt < 2 and k dt^2 < 4, with a wide margin):
+# b <= 1000 1/s, k <= 1e5 1/s^2; reaches are within (0, 3] m, offsets of eqs 9-10 within
+# [-10, 10] and their gains within (0, 100].
+
 
 @dataclass(frozen=True, slots=True)
 class HeadingParams:
     """Eq 6: heading dynamics, goal attraction and obstacle repulsion."""
 
-    b_g: float = param(14.0, "1/s", FW, "positive", "damping on turning rate")
-    k_g: float = param(70.0, "1/s^2", FW, "positive", "goal stiffness")
-    c1: float = param(0.4, "1/m", "Fajen & Warren 2003", "nonneg", "goal-distance decay of stiffness")
-    c2: float = param(0.4, "1", "Fajen & Warren 2003", "positive", "stiffness floor (turning never stops)")
-    k_o: float = param(60.0, "1/s^2", FW, "nonneg", "obstacle repulsion stiffness")
-    c3: float = param(4.0, "1/rad", FW, "nonneg", "angular decay of repulsion")
+    b_g: float = param(14.0, "1/s", FW, "(0, 1000]", "damping on turning rate")
+    k_g: float = param(70.0, "1/s^2", FW, "(0, 1e5]", "goal stiffness")
+    c1: float = param(0.4, "1/m", "Fajen & Warren 2003", "[0, 100]", "goal-distance decay of stiffness")
+    c2: float = param(0.4, "1", "Fajen & Warren 2003", "(0, 10]", "stiffness floor (turning never stops)")
+    k_o: float = param(60.0, "1/s^2", FW, "[0, 1e5]", "obstacle repulsion stiffness")
+    c3: float = param(4.0, "1/rad", FW, "[0, 100]", "angular decay of repulsion")
     c4: float = param(
         12.0,
         "1/m",
         "sign fixed (paper prints exp(+c4 d), a typo); hand-scale value",
-        "nonneg",
+        "[0, 1000]",
         "distance decay of repulsion, exp(-c4 d)",
     )
     reset_on_subgoal: bool = param(
@@ -42,9 +48,15 @@ class HeadingParams:
 class SpeedParams:
     """Eq 7: speed dynamics, plus the Discussion's slowing near a moving obstacle."""
 
-    b_v: float = param(40.0, "1/s", CAL, "positive", "damping on speed change")
-    k_v: float = param(400.0, "1/s^2", CAL, "positive", "speed stiffness")
-    C_v: float = param(2.6, "m/s", CAL, "positive", "speed scale C_v in C_v (1 - exp(-d_g))")
+    b_v: float = param(40.0, "1/s", CAL, "(0, 1000]", "damping on speed change")
+    k_v: float = param(400.0, "1/s^2", CAL, "(0, 1e5]", "speed stiffness")
+    C_v: float = param(
+        2.6,
+        "m/s",
+        CAL + "; a hand faster than 10 m/s is not a hand",
+        "positive & <= 10",
+        "speed scale C_v in C_v (1 - exp(-d_g))",
+    )
     obstacle_slowing: bool = param(
         True, "", "extension from the paper's Discussion", doc="slow down while the co-actor's hand closes in"
     )
@@ -52,10 +64,12 @@ class SpeedParams:
         1.5,
         "s/m",
         "extension; chosen so a 1 m/s approach at 0 m stops the hand",
-        "nonneg",
+        "[0, 100]",
         "slowing per m/s of closing speed",
     )
-    c_vo: float = param(8.0, "1/m", "extension; slowing fades over ~0.1 m", "nonneg", "distance decay of the slowing")
+    c_vo: float = param(
+        8.0, "1/m", "extension; slowing fades over ~0.1 m", "[0, 1000]", "distance decay of the slowing"
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,14 +80,14 @@ class KeepOutParams:
         0.08,
         "m",
         "ours: PAPAc's turning lag on a path along the zone's tangent (docs/model.md)",
-        "nonneg",
+        "[0, 1]",
         "steer round the zone at its radius plus this",
     )
     approach_time: float = param(
         0.15,
         "s",
         "ours: about the speed loop's response time (eq 7)",
-        "positive",
+        "(0, 10]",
         "speed toward the zone's centre at most (distance to its edge) / this",
     )
 
@@ -88,35 +102,40 @@ class DecisionParams:
     """
 
     tau_x: float = param(
-        0.05, "s", "ours: eq 8 is in dimensionless time; ~0.15 s to switch", "positive", "time scale of eq 8"
+        0.05,
+        "s",
+        "ours: eq 8 is in dimensionless time; ~0.15 s to switch; below 20 ms the 1 ms Euler step of eq 8 "
+        "is not stable for |alpha| up to 40",
+        "[0.02, 10]",
+        "time scale of eq 8",
     )
-    sigma_s: float = param(1.0, "1", "eq 9", "any", "pick offset, own term")
-    delta_s: float = param(10.0, "1", CAL, "positive", "pick gain, own term")
-    R_s: float = param(0.7, "m", "human comfortable reach (paper: human-scaled)", "positive", "own reach for picking")
-    sigma_sc: float = param(1.0, "1", "eq 9", "any", "pick offset, co-actor term")
-    delta_sc: float = param(10.0, "1", CAL, "positive", "pick gain, co-actor term")
-    R_sc: float = param(0.7, "m", "human comfortable reach", "positive", "co-actor reach")
-    sigma_p: float = param(0.895, "1", CAL, "any", "pass offset")
-    delta_p: float = param(6.0, "1", CAL, "positive", "pass gain")
+    sigma_s: float = param(1.0, "1", "eq 9", "[-10, 10]", "pick offset, own term")
+    delta_s: float = param(10.0, "1", CAL, "(0, 100]", "pick gain, own term")
+    R_s: float = param(0.7, "m", "human comfortable reach (paper: human-scaled)", "(0, 3]", "own reach for picking")
+    sigma_sc: float = param(1.0, "1", "eq 9", "[-10, 10]", "pick offset, co-actor term")
+    delta_sc: float = param(10.0, "1", CAL, "(0, 100]", "pick gain, co-actor term")
+    R_sc: float = param(0.7, "m", "human comfortable reach", "(0, 3]", "co-actor reach")
+    sigma_p: float = param(0.895, "1", CAL, "[-10, 10]", "pass offset")
+    delta_p: float = param(6.0, "1", CAL, "(0, 100]", "pass gain")
     R_p: float = param(
-        0.7, "m", "human comfortable reach (paper)", "positive", "reach for the pass decision with a co-actor"
+        0.7, "m", "human comfortable reach (paper)", "(0, 3]", "reach for the pass decision with a co-actor"
     )
     R_max: float = param(
         1.2,
         "m",
         "dynamic reach (paper's Discussion): maximum reach when alone",
-        "positive",
+        "(0, 3]",
         "reach used when no co-actor is present",
     )
     impatience: float = param(
         0.2,
         "1/s",
         "ours: liveness, breaks the both-wait deadlock",
-        "nonneg",
+        "[0, 100]",
         "growth of alpha_s while a free disc waits",
     )
     noise: float = param(
-        0.0, "1/sqrt(s)", "paper: noise optional; PAPAc runs without", "nonneg", "white-noise intensity on x"
+        0.0, "1/sqrt(s)", "paper: noise optional; PAPAc runs without", "[0, 10]", "white-noise intensity on x"
     )
 
 
@@ -125,32 +144,38 @@ class PassParams:
     """Where and how a pass is made (the paper's pass locations and lift release)."""
 
     centre_A: tuple[float, float] = param(
-        (0.33, 0.53), "m", "paper: PAPAc on side A", doc="pass cluster centre when on side A (table frame)"
+        (0.33, 0.53), "m", "paper: PAPAc on side A", "[-3, 3]", doc="pass cluster centre when on side A (table frame)"
     )
     centre_B: tuple[float, float] = param(
-        (0.33, 0.14), "m", "paper: PAPAc on side B", doc="pass cluster centre when on side B"
+        (0.33, 0.14), "m", "paper: PAPAc on side B", "[-3, 3]", doc="pass cluster centre when on side B"
     )
     spread_median: float = param(
-        0.03, "m", "ours; paper: log-normal variation", "positive", "median radial offset from the cluster centre"
+        0.03, "m", "ours; paper: log-normal variation", "(0, 0.5]", "median radial offset from the cluster centre"
     )
     spread_sigma: float = param(
-        0.5, "1", "ours; paper: log-normal variation", "positive", "log-normal shape of the radial offset"
+        0.5, "1", "ours; paper: log-normal variation", "(0, 3]", "log-normal shape of the radial offset"
     )
     release_distance: float = param(
-        0.05, "m", "paper: release at a fixed distance", "positive", "lift when this close to the pass location"
+        0.05, "m", "paper: release at a fixed distance", "(0, 0.5]", "lift when this close to the pass location"
     )
     lift_height: float = param(
-        0.06, "m", "paper: small change along z; twice contact_height", "positive", "hand height while releasing"
+        0.06, "m", "paper: small change along z; twice contact_height", "(0, 0.5]", "hand height while releasing"
     )
-    lift_tau: float = param(0.04, "s", "ours", "positive", "time constant of the hand's z")
+    lift_tau: float = param(
+        0.04,
+        "s",
+        "ours; not shorter than the 1 ms step (Euler stability)",
+        "[0.001, 10]",
+        "time constant of the hand's z",
+    )
     clearance: float = param(
-        0.1, "m", "ours: twice the contact radius", "positive", "stay lifted until this far from the released disc"
+        0.1, "m", "ours: twice the contact radius", "(0, 1]", "stay lifted until this far from the released disc"
     )
     held_release_distance: float = param(
         0.3,
         "m",
         "ours: safety monitoring may stop the hand short of the pass location",
-        "positive",
+        "(0, 1]",
         "release when the bridge holds the hand this close to the pass location",
     )
 
@@ -159,12 +184,14 @@ class PassParams:
 class NoiseParams:
     """Motor noise and perception delay: zero for PAPAc, set for the simulated human."""
 
-    delay_s: float = param(0.0, "s", "PAPAc: none", "nonneg", "perception-action delay")
+    delay_s: float = param(
+        0.0, "s", "PAPAc: none; human reaction times are 0.1-0.3 s", "[0, 2]", "perception-action delay"
+    )
     heading_noise: float = param(
-        0.0, "rad/s^1.5", "PAPAc: none", "nonneg", "white-noise intensity on the heading acceleration"
+        0.0, "rad/s^1.5", "PAPAc: none", "[0, 100]", "white-noise intensity on the heading acceleration"
     )
     speed_noise: float = param(
-        0.0, "m/s^1.5", "PAPAc: none", "nonneg", "white-noise intensity on the speed acceleration"
+        0.0, "m/s^1.5", "PAPAc: none", "[0, 10]", "white-noise intensity on the speed acceleration"
     )
     gain_jitter: float = param(0.0, "1", "PAPAc: none", "unit", "per-movement relative jitter of C_v")
 
@@ -179,12 +206,12 @@ class HandModelParams:
     passing: PassParams = field(default_factory=PassParams)
     noise: NoiseParams = field(default_factory=NoiseParams)
     keep_out: KeepOutParams = field(default_factory=KeepOutParams)
-    arrive_distance: float = param(0.01, "m", "ours", "positive", "a sub-movement ends this close to its goal")
+    arrive_distance: float = param(0.01, "m", "ours", "(0, 0.2]", "a sub-movement ends this close to its goal")
     make_room: float = param(
         0.0,
         "m",
         "ours: the simulated human pulls its resting hand back from a hand closing in; PAPAc: off",
-        "nonneg",
+        "[0, 1]",
         "while resting, keep the rest goal at least this far from the co-actor's hand",
     )
 
