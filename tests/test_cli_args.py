@@ -76,3 +76,22 @@ BAD_TASK_AND_DEMO = [
 @pytest.mark.parametrize("argv,option,reason", BAD_TASK_AND_DEMO, ids=[" ".join(b[0]) for b in BAD_TASK_AND_DEMO])
 def test_task_and_demo_refuse_bad_values_by_name(argv, option, reason, capsys):
     test_a_bad_value_is_refused_by_name(argv, option, reason, capsys)
+
+
+BAD_FILES = [
+    # (command, option, file text, the key and the reason named in the one line)
+    (["sim", "--trials", "1"], "--params", "[agent.speed]\nC_v = 1e9\n", "agent.speed.C_v: must be <= 10"),
+    (["sim", "--trials", "1"], "--params", "[human.decision]\nR_s = 70\n", "human.decision.R_s: must be within (0, 3]"),
+    (["fidelity", "--seeds", "1"], "--params", "[agent.heading]\nk_g = 1e7\n", "agent.heading.k_g: must be within"),
+    (["sim", "--trials", "1"], "--layout", "[protocol]\nblocks = 'two'\n", "protocol.blocks: expected a number"),
+]
+
+
+@pytest.mark.parametrize("argv,option,text,named", BAD_FILES, ids=[b[3].split(":")[0] for b in BAD_FILES])
+def test_a_bad_file_is_one_line_naming_key_range_and_value(argv, option, text, named, tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    assert cli.main([*argv, option, str(f)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("papac: configuration error: "), err
+    assert named in err[0] and " got " in err[0], err  # the key, the range or the type, and the value
