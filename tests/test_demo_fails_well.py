@@ -140,3 +140,20 @@ def test_sim_and_fidelity_progress_in_a_pipe_only_for_long_runs(watch):
         "papac fidelity: 2 of 2 sessions",
     ]
     assert "PAPAc picked first" in lines[-1]
+
+
+def test_the_shipped_and_default_files_pass_the_check(tmp_path):
+    import argparse
+    from pathlib import Path
+
+    from papac_net.demo import validate_inputs
+    from papac_net.model import ModelParams
+    from papac_net.task.layout import default_layout_path
+    from papac_net.task.session_info import write_config_copy
+
+    params = tmp_path / "params.toml"
+    write_config_copy(params, None, ModelParams())  # the defaults written out, as a run folder keeps them
+    motion = Path(__file__).resolve().parent.parent / "deploy" / "motion.toml"
+    args = argparse.Namespace(params=params, layout=default_layout_path(), motion_config=motion)
+    cfg = validate_inputs(args)
+    assert cfg.protocol.blocks * cfg.protocol.trials_per_block == 300
