@@ -244,6 +244,15 @@ def run(args: argparse.Namespace) -> int:
     trigger_on_sample = args.trigger == "sample"
 
     def on_state(key: str, msg: Any) -> None:
+        # The wire bounds the index loosely; the layout this agent loaded is the truth.
+        if msg.target is not None and not 0 <= msg.target.index < layout.n_targets:
+            node.inbox.reject(
+                c.Kind.TASK_STATE,
+                key,
+                f"target.index = {msg.target.index} outside this layout's 0..{layout.n_targets - 1}",
+                reason="layout",
+            )
+            return
         with inp.lock:
             inp.view.apply(msg)
 

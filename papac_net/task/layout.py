@@ -12,6 +12,7 @@ from importlib import resources
 from pathlib import Path
 
 from papac_net.config import ConfigError, load_toml, param
+from papac_net.wire.contract import MAX_TARGETS, POS_LIMIT_M
 
 P = "paper (Proof-of-Concept section)"
 D = "ours: a reading of the paper's Methods"
@@ -72,6 +73,14 @@ class Layout:
     side_B: SideLayout = field(default_factory=lambda: SideLayout(rest_centre=(0.3, 0.686)))
 
     def __post_init__(self) -> None:
+        # The wire carries any layout within these sanity bounds; the count itself is data.
+        if not 1 <= len(self.target_y) <= MAX_TARGETS:
+            raise ConfigError(f"target_y: between 1 and {MAX_TARGETS} targets, got {len(self.target_y)}")
+        if self.length / 2 > POS_LIMIT_M or self.width > POS_LIMIT_M:
+            raise ConfigError(
+                f"length, width: the table must fit the wire's position limit (|x|, y <= {POS_LIMIT_M} m), "
+                f"got length {self.length}, width {self.width}"
+            )
         if len(self.target_y) != len(self.target_colours):
             raise ConfigError(f"target_colours: {len(self.target_colours)} colours for {len(self.target_y)} targets")
         lo, hi = self.disc_y_range
@@ -94,8 +103,15 @@ class Layout:
             return self.side_B
         raise ValueError(f"unknown side {name!r}")
 
+    @property
+    def n_targets(self) -> int:
+        """How many targets this layout has (indices ``0 .. n_targets - 1``)."""
+        return len(self.target_y)
+
     def target(self, index: int) -> tuple[float, float]:
-        """Position (m) of target ``index``."""
+        """Position (m) of target ``index``; IndexError outside ``0 .. n_targets - 1``."""
+        if not 0 <= index < len(self.target_y):
+            raise IndexError(f"target {index} outside this layout's 0..{len(self.target_y) - 1}")
         return (self.target_x, self.target_y[index])
 
 

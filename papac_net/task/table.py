@@ -57,11 +57,26 @@ def block_sizes(total: int, blocks: int) -> list[int]:
     return [base + (1 if i < extra else 0) for i in range(blocks)]
 
 
-def balanced_targets(n: int, n_targets: int, rng: random.Random) -> list[int]:
-    """``n`` target indices, each target equally often (remainder drawn at random), shuffled."""
+def balanced_targets(n: int, n_targets: int, rng: random.Random, extras: list[int] | None = None) -> list[int]:
+    """``n`` target indices, each target equally often (remainder drawn at random), shuffled.
+
+    ``extras``: how many remainder trials each target has had so far this session
+    (updated in place).  The remainder then goes to the targets that have had the fewest,
+    so successive blocks balance the session too: 7 trials on 7 targets in blocks of 4
+    and 3 use each target once."""
     full, rem = divmod(n, n_targets)
     seq = [i for i in range(n_targets) for _ in range(full)]
-    seq += rng.sample(range(n_targets), rem)
+    if extras is None:
+        seq += rng.sample(range(n_targets), rem)
+    else:
+        chosen: set[int] = set()
+        for _ in range(rem):
+            free = [t for t in range(n_targets) if t not in chosen]
+            fewest = min(extras[t] for t in free)
+            t = rng.choice([t for t in free if extras[t] == fewest])
+            chosen.add(t)
+            extras[t] += 1
+            seq.append(t)
     rng.shuffle(seq)
     return seq
 
@@ -86,8 +101,9 @@ def session_plan(layout: Layout, protocol: Protocol, trials: int | None = None, 
     total = protocol.blocks * protocol.trials_per_block if trials is None else trials
     n_targets = len(layout.target_y)
     experimental: list[tuple[int, int]] = []
+    extras = [0] * n_targets  # blocks' remainders go to different targets: the session balances too
     for b, n in enumerate(block_sizes(total, protocol.blocks)):
-        experimental += [(b, tgt) for tgt in balanced_targets(n, n_targets, rng)]
+        experimental += [(b, tgt) for tgt in balanced_targets(n, n_targets, rng, extras)]
     # Drawn after the experimental ones, so that no practice leaves the sequence unchanged.
     practice = [(0, tgt) for tgt in balanced_targets(protocol.practice_trials, n_targets, rng)]
     schedule = practice + experimental

@@ -45,7 +45,10 @@ INT32_MAX = 2**31 - 1
 SMALL_MAX_BYTES = 4 * 1024
 LARGE_MAX_BYTES = 64 * 1024
 
-N_TARGETS = 5
+#: Wire-level sanity bound on the number of targets (a target index is < this).  The real
+#: count is the layout's (``len(Layout.target_y)``): the task publishes indices below it,
+#: and every consumer refuses (and counts) an index outside the layout it loaded.
+MAX_TARGETS = 64
 ROLES = ("task", "agent", "tracker", "bridge", "demo", "viewer")
 SIDES = ("A", "B")
 
@@ -236,7 +239,7 @@ _DISC = Struct(
 )
 _TARGET = Struct(
     (
-        Field("index", Int(0, N_TARGETS - 1), f"target number 0..{N_TARGETS - 1}"),
+        Field("index", Int(0, MAX_TARGETS - 1), f"target number, below the layout's count (at most {MAX_TARGETS})"),
         Field("p", _pos(2), "target centre [x, y]"),
     )
 )
