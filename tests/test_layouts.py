@@ -11,6 +11,7 @@ import dataclasses
 import json
 import subprocess
 import sys
+import threading
 import time
 from collections import Counter
 from pathlib import Path
@@ -138,3 +139,43 @@ def test_a_seven_target_demo_runs_end_to_end(tmp_path, watch):
     rs = records(run / "trials.jsonl")
     assert len(rs) == 7 and all(r["completed"] for r in rs)
     assert sorted(r["target"] for r in rs) == list(range(7)), [r["target"] for r in rs]
+
+
+def test_osc_out_sends_only_targets_of_its_layout(procs, sessions, tmp_path):
+    """osc-out on a 3-target layout: a state naming target 4 is refused and counted, target 2 sent."""
+    from pythonosc.dispatcher import Dispatcher
+    from pythonosc.osc_server import ThreadingOSCUDPServer
+
+    got: list[tuple] = []
+    disp = Dispatcher()
+    disp.map("/papac/target", lambda address, *args: got.append(args))
+    server = ThreadingOSCUDPServer(("127.0.0.1", 0), disp)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        layout = write_layout(tmp_path / "three.toml", 3)
+        port = str(server.server_address[1])
+        procs.start("osc-out", "osc-out", "--port", port, "--layout", str(layout), "--fps", "50", listen=True)
+        s = sessions(connect=[procs.endpoint])
+        pub = s.declare_publisher(c.task_state_key(procs.table))
+        status: dict[str, int] = {}
+
+        def on_status(sample) -> None:
+            msg = decode(c.Kind.NODE_STATUS, bytes(sample.payload.to_bytes()))
+            status.update(dict(msg.rejected))
+
+        s.declare_subscriber(c.node_status_key(procs.table, "viewer", "osc-out"), on_status)
+        key = c.task_state_key(procs.table)
+
+        def refused() -> bool:
+            pub.put(_state(4))
+            time.sleep(0.1)
+            return status.get(key, 0) >= 1
+
+        assert wait_for(refused, 30), procs.log("osc-out")
+        assert got == [], got
+        assert wait_for(lambda: pub.put(_state(2)) or got, 10), procs.log("osc-out")
+        assert {a[0] for a in got} == {2}
+        assert procs.alive("osc-out") and "outside this layout" in procs.log("osc-out")
+    finally:
+        server.shutdown()
+        server.server_close()

@@ -10,7 +10,8 @@ docs/vr.md; positions are metres in the table frame (docs/keys.md), never conver
 - ``/papac/<agent>/hand x y z``: PAPAc's hand, from ``hand/<agent>/actual`` (what the arm or
   avatar did), or its setpoint while no actual hand is heard.
 - ``/papac/disc x y z holder``: the disc (holder "" when free); not sent without a disc.
-- ``/papac/target index x y``: the current trial's target.
+- ``/papac/target index x y``: the current trial's target (index below the ``--layout``'s
+  count of targets; a state naming another is refused and counted).
 - ``/papac/trial trial block phase completed total``.
 - ``/papac/event kind trial actor``: each task event (actor "" when none).
 """
@@ -26,8 +27,9 @@ from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
 from pythonosc.osc_message_builder import OscMessageBuilder
 from pythonosc.udp_client import UDPClient
 
-from papac_net.argtypes import float_in, identifier, port
+from papac_net.argtypes import float_in, identifier, input_file, port
 from papac_net.nodes.node import Node, setup_logging
+from papac_net.task import load_task_config
 from papac_net.wire import contract as c
 from papac_net.wire.session import add_zenoh_args
 
@@ -39,6 +41,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--agent", type=identifier, default="papac", help="whose hand to send")
     p.add_argument("--host", default="127.0.0.1", help="the VR engine's address (default loopback)")
     p.add_argument("--port", type=port, default=9001, help="the VR engine's OSC UDP port")
+    p.add_argument("--layout", type=input_file, default=None, help="layout TOML (default: the shipped one)")
     p.add_argument("--fps", type=float_in(1, 1000), default=90.0, help="bundles per second (the engine's frame rate)")
     p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
 
@@ -83,6 +86,7 @@ def frame(latest: Latest, agent: str, now: float) -> list[Any]:
 
 def run(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
+    n_targets = load_task_config(args.layout).layout.n_targets
     node = Node(args, "viewer", "osc-out")
     table, agent = args.table, args.agent
     latest = Latest()
@@ -96,6 +100,11 @@ def run(args: argparse.Namespace) -> int:
             latest.setpoint = msg.p
 
     def on_state(key: str, msg: Any) -> None:
+        # The wire bounds the index loosely; the layout is the truth for what an engine draws.
+        if msg.target is not None and not 0 <= msg.target.index < n_targets:
+            detail = f"target.index = {msg.target.index} outside this layout's 0..{n_targets - 1}"
+            node.inbox.reject(c.Kind.TASK_STATE, key, detail, reason="layout")
+            return
         with latest.lock:
             latest.state = msg
 
