@@ -19,6 +19,7 @@ matplotlib.use("Agg")  # no display: files only
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import is_color_like  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
@@ -127,7 +128,9 @@ def speed_profile(seg: np.ndarray) -> tuple[np.ndarray, float] | None:
 def _table(ax, layout: Layout) -> None:
     ax.add_patch(Rectangle((-layout.length / 2, 0), layout.length, layout.width, fill=False, lw=1, ec="0.3"))
     for y, colour in zip(layout.target_y, layout.target_colours, strict=True):
-        ax.add_patch(plt.Circle((layout.target_x, y), layout.target_radius, color=colour, alpha=0.6))
+        # A layout may name a colour matplotlib does not know: draw that target grey, not fail.
+        face = colour if is_color_like(colour) else "0.5"
+        ax.add_patch(plt.Circle((layout.target_x, y), layout.target_radius, color=face, alpha=0.6))
     ax.set_xlim(-layout.length / 2 - 0.05, layout.length / 2 + 0.05)
     ax.set_ylim(-0.05, layout.width + 0.05)
     ax.set_aspect("equal")
@@ -230,11 +233,24 @@ def fig_speed(records: Sequence[TrialRecord], max_lines: int = 60) -> Figure:
     return fig
 
 
+def check_targets(records: Sequence[TrialRecord], layout: Layout) -> None:
+    """Raise ValueError, naming the first trial, if a record's target is not one of ``layout``'s:
+    the records were made with another layout (the run folder keeps its own layout.toml)."""
+    for r in records:
+        if not 0 <= r.target < layout.n_targets:
+            raise ValueError(
+                f"trial {r.trial} has target {r.target}, but the layout has {layout.n_targets} targets "
+                f"(0..{layout.n_targets - 1}): use the layout the run was made with (its layout.toml)"
+            )
+
+
 def fig_targets(records: Sequence[TrialRecord], layout: Layout, agent: str) -> Figure:
-    """Pass rate per target: of the trials an actor picked up first, the share it passed."""
+    """Pass rate per target (one bar group per target of ``layout``): of the trials an actor
+    picked up first, the share it passed.  ValueError if a record's target is not in ``layout``."""
+    check_targets(records, layout)
     fig, ax = plt.subplots(figsize=(6, 3.4), layout="constrained")
     actors = sorted({r.first_picker for r in records if r.first_picker is not None})
-    n_t = len(layout.target_y)
+    n_t = layout.n_targets
     width = 0.8 / max(1, len(actors))
     for i, actor in enumerate(actors):
         rates, ns = [], []

@@ -179,3 +179,25 @@ def test_osc_out_sends_only_targets_of_its_layout(procs, sessions, tmp_path):
     finally:
         server.shutdown()
         server.server_close()
+
+
+def test_per_target_figures_follow_the_layout(tmp_path):
+    from papac_net import figures
+    from papac_net.task.record import TrialRecord
+
+    seven = load_task_config(write_layout(tmp_path / "seven.toml", 7)).layout
+    recs = [
+        TrialRecord(t, 0, t, 0.4, {"papac": "A", "human": "B"}, 0.0, first_picker="papac" if t % 2 else "human")
+        for t in range(7)
+    ]
+    recs[3].passes.append((1.0, "papac", 0.0, 0.4))
+    fig = figures.fig_targets(recs, seven, "papac")
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == [f"{i}\n{c}" for i, c in enumerate(COLOURS)]
+    heights = {round(b.get_x() + b.get_width() / 2): b.get_height() for b in ax.patches if b.get_height() > 0}
+    assert heights == {3: 100.0}  # target 3's one trial, picked first by papac, was passed
+    five = load_task_config().layout
+    with pytest.raises(ValueError, match="trial 5 has target 5, but the layout has 5 targets"):
+        figures.fig_targets(recs, five, "papac")
+    odd = dataclasses.replace(seven, target_colours=("red", "no-such-colour", *COLOURS[2:]))
+    figures.fig_paths(recs, odd)  # an unknown colour name is drawn grey, not an error
