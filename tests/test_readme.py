@@ -18,7 +18,8 @@ what an earlier one wrote), with these rewrites: ``.venv/bin/papac`` becomes
 ``--trials 2``); OSC and HTTP ports (``--osc-port``, ``--port``, and
 ``papac web``'s default) become free ones; the task's loopback port 7447 becomes a free one, and a node
 command that names no endpoint gets it (``--listen`` for the task, ``--connect`` for the
-others), so the test never meets another run on the default port.  Comments after ``#``
+others, and the task ``--connect`` to its own endpoint, which it drops), so the test
+never meets another run on the default port.  Comments after ``#``
 are dropped.  Any child that prints a Python traceback fails the test (``watch``).
 """
 
@@ -85,6 +86,10 @@ def argv_for(command: str, port: int) -> list[str]:
         args += ["--port", str(free_tcp_port())]
     if args[0] in NETWORKED and "--connect" not in args and "--listen" not in args:
         args += ["--listen", endpoint(port)] if args[0] == "task" else ["--connect", endpoint(port)]
+    if args[0] == "task" and "--connect" not in args:
+        # The task also connects to the default endpoint unless told otherwise; its own
+        # endpoint is dropped from its connect list, so this keeps it off any other run on 7447.
+        args += ["--connect", endpoint(port)]
     return [sys.executable, "-m", "papac_net.cli", *args]
 
 
