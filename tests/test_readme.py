@@ -25,6 +25,7 @@ are dropped.  Any child that prints a Python traceback fails the test (``watch``
 
 from __future__ import annotations
 
+import os
 import re
 import shlex
 import signal
@@ -107,6 +108,9 @@ def test_every_marked_readme_block_runs_as_written(tmp_path, watch):
     watch.add_dir(logs)
     cwd = tmp_path / "cwd"
     cwd.mkdir()
+    tmp = tmp_path / "tmp"  # what a command puts in the temp folder (papac demo without --out) stays here
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp)}
     started: list[subprocess.Popen] = []
 
     def stop_all() -> None:
@@ -129,7 +133,9 @@ def test_every_marked_readme_block_runs_as_written(tmp_path, watch):
             log = logs / f"{n:02d}.log"
             argv = argv_for(command, port)
             with log.open("wb") as f:
-                p = subprocess.Popen(argv, cwd=cwd, stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                p = subprocess.Popen(
+                    argv, cwd=cwd, env=env, stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+                )
             started.append(p)
             runs.append((command, p, log))
             if block.kind == "runnable":
