@@ -216,7 +216,12 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="write report.html and the PNGs here")
     p.add_argument("--recording", type=Path, default=None, help="an MCAP recording of the run (papac record)")
     p.add_argument("--agent", default="papac", help="the agent's id in the records (default: papac)")
-    p.add_argument("--layout", type=Path, default=None, help="layout TOML (default: the shipped one)")
+    p.add_argument(
+        "--layout",
+        type=Path,
+        default=None,
+        help="layout TOML (default: the run folder's layout.toml, else the shipped one)",
+    )
     p.add_argument("--dpi", type=int, default=DPI, help=f"resolution of the figures (default {DPI})")
 
 
@@ -229,7 +234,11 @@ def run(args: argparse.Namespace) -> int:
     if not 20 <= args.dpi <= 600:
         raise SystemExit(f"error: --dpi must be in 20..600, got {args.dpi}")
     agent = c.validate_id(args.agent, "agent")
-    res = write_report(inputs, args.out, load_task_config(args.layout).layout, agent, args.dpi)
+    layout_file = args.layout
+    if layout_file is None:  # a run folder keeps a copy of the layout it ran with (session.json's neighbour)
+        beside = (Path(args.run) if Path(args.run).is_dir() else Path(args.run).parent) / "layout.toml"
+        layout_file = beside if beside.is_file() else None
+    res = write_report(inputs, args.out, load_task_config(layout_file).layout, agent, args.dpi)
     res["seconds"] = round(time.perf_counter() - t0, 2)
     print(json.dumps(res))
     return 0

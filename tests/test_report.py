@@ -12,6 +12,7 @@ import sys
 import time
 
 import matplotlib.image
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from netutil import records, wait_for
@@ -47,6 +48,7 @@ def _check_figure(name, fig, path):
         assert ax.get_xlabel() and ax.get_ylabel(), f"{name}: axes without labels"
         assert ax.has_data(), f"{name}: empty axes"
     fig.savefig(path, dpi=60)
+    plt.close(fig)
     img = matplotlib.image.imread(path)[:, :, :3]
     drawn = np.any(np.abs(img - 1.0) > 0.1, axis=2).mean()
     assert drawn > 0.03, f"{name}: only {drawn:.1%} of the image is drawn"
