@@ -2,7 +2,7 @@
 dict out).
 
 Frame ``table`` is the contract's table frame (m): x along the length, y across, z up
-from the table top.  The table is a cube under z = 0, the five targets flat cylinders
+from the table top.  The table is a cube under z = 0, the targets flat cylinders
 (the current trial's one opaque, the others faint), the disc a cylinder and each hand
 a sphere.
 """

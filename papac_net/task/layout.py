@@ -46,7 +46,7 @@ class Layout:
         (0.2787, 0.5573), "m", "paper: middle third of the width", doc="y range discs appear in (uniform)"
     )
     disc_radius: float = param(0.04, "m", "ours", "positive", "disc radius")
-    target_x: float = param(0.6, "m", D, doc="x of the five targets")
+    target_x: float = param(0.6, "m", D, doc="x of the targets (five by default)")
     target_y: tuple[float, ...] = param(
         (0.0836, 0.2508, 0.418, 0.5852, 0.7524), "m", "paper: five evenly spaced", doc="y of each target"
     )

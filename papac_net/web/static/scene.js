@@ -3,6 +3,7 @@
 import * as THREE from "three";
 
 export const TABLE_COLOUR = 0xc8a46e;
+// The five shipped targets' shades; a layout may name any CSS colour or #rrggbb beyond them.
 const NAMED = { red: 0xd83a3a, yellow: 0xf2d23c, green: 0x3fae4f, blue: 0x3a6fd8, purple: 0x9a4fd0 };
 const MODE_COLOUR = { tracking: 0x4caf50, slowed: 0xffb300, protective_stop: 0xe53935, watchdog_stop: 0xe53935 };
 
@@ -65,7 +66,7 @@ export class TableScene {
     this.group.add(edge);
     lay.target_y.forEach((y, i) => {
       const name = (lay.target_colours || [])[i];
-      const m = new THREE.Mesh(new THREE.CircleGeometry(lay.target_radius, 32), new THREE.MeshBasicMaterial({ color: NAMED[name] ?? 0xffffff }));
+      const m = new THREE.Mesh(new THREE.CircleGeometry(lay.target_radius, 32), new THREE.MeshBasicMaterial({ color: NAMED[name] ?? (name ? new THREE.Color(name).getHex() : 0xffffff) }));
       m.position.set(lay.target_x, y, 0.001);
       this.group.add(m);
     });
