@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from papac_net.argtypes import output_dir
 from papac_net.runs import RunError, load_records
 from papac_net.task.record import write_paths_csv, write_trials_csv
 
@@ -26,7 +27,7 @@ def export_csv(run: Path, out: Path) -> tuple[Path, Path, int]:
 
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("run", type=Path, help="a run folder (papac demo --out) or its trials.jsonl")
-    p.add_argument("--csv", type=Path, required=True, metavar="DIR", help="write trials.csv and paths.csv here")
+    p.add_argument("--csv", type=output_dir, required=True, metavar="DIR", help="write trials.csv and paths.csv here")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from papac_net.argtypes import identifier, input_file, int_in, output_dir
 from papac_net.report import measures_rows, record_measures
 from papac_net.runs import RECORDS_NAME, RunError, RunRecords, load_run
 from papac_net.task import load_task_config
@@ -213,16 +214,16 @@ def write_report(inputs: Inputs, out: Path, layout: Layout, agent: str = "papac"
 
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("run", type=Path, metavar="RUN_OR_FILE", help="records file, run folder, sim --out folder or .mcap")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="write report.html and the PNGs here")
-    p.add_argument("--recording", type=Path, default=None, help="an MCAP recording of the run (papac record)")
-    p.add_argument("--agent", default="papac", help="the agent's id in the records (default: papac)")
+    p.add_argument("--out", type=output_dir, required=True, metavar="DIR", help="write report.html and the PNGs here")
+    p.add_argument("--recording", type=input_file, default=None, help="an MCAP recording of the run (papac record)")
+    p.add_argument("--agent", type=identifier, default="papac", help="the agent's id in the records (default: papac)")
     p.add_argument(
         "--layout",
         type=Path,
         default=None,
         help="layout TOML (default: the run folder's layout.toml, else the shipped one)",
     )
-    p.add_argument("--dpi", type=int, default=DPI, help=f"resolution of the figures (default {DPI})")
+    p.add_argument("--dpi", type=int_in(20, 600), default=DPI, help=f"resolution of the figures (default {DPI})")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -231,8 +232,6 @@ def run(args: argparse.Namespace) -> int:
         inputs = find_inputs(args.run, args.recording)
     except RunError as e:
         raise SystemExit(f"error: {e}") from None
-    if not 20 <= args.dpi <= 600:
-        raise SystemExit(f"error: --dpi must be in 20..600, got {args.dpi}")
     agent = c.validate_id(args.agent, "agent")
     layout_file = args.layout
     if layout_file is None:  # a run folder keeps a copy of the layout it ran with (session.json's neighbour)

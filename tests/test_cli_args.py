@@ -95,3 +95,27 @@ def test_a_bad_file_is_one_line_naming_key_range_and_value(argv, option, text, n
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("papac: configuration error: "), err
     assert named in err[0] and " got " in err[0], err  # the key, the range or the type, and the value
+
+
+BAD_OTHERS = [
+    (["web", "--port", "99999"], "--port", "<= 65535"),
+    (["web", "--actor", "a/b"], "--actor", "[A-Za-z0-9_-]"),
+    (["web", "--rate", "0"], "--rate", ">= 1"),
+    (["play", "--trials", "0"], "--trials", ">= 1"),
+    (["play", "--port", "-1"], "--port", ">= 0"),
+    (["play", "--driver", "robot"], "--driver", "invalid choice"),
+    (["osc-out", "--fps", "0"], "--fps", ">= 1"),
+    (["osc-out", "--port", "70000"], "--port", "<= 65535"),
+    (["record", "--out", "/proc/nope/run.mcap"], "--out", "cannot write"),
+    (["record", "--out", "x.mcap", "--flush", "0"], "--flush", "> 0 and <= 1"),
+    (["replay", "no-such.mcap"], "file", "no readable file"),
+    (["export", "run", "--csv", "/proc/nope/csv"], "--csv", "cannot write"),
+    (["report", "run", "--out", "rep", "--dpi", "5"], "--dpi", ">= 20"),
+    (["ctl", "pause", "--timeout", "0"], "--timeout", "> 0"),
+]
+
+
+@pytest.mark.parametrize("argv,option,reason", BAD_OTHERS, ids=[" ".join(b[0]) for b in BAD_OTHERS])
+def test_the_other_subcommands_refuse_bad_values_by_name(argv, option, reason, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # nothing an option makes lands in the checkout
+    test_a_bad_value_is_refused_by_name(argv, option, reason, capsys)

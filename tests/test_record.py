@@ -285,10 +285,10 @@ def test_a_recorder_killed_with_sigkill_leaves_a_readable_file(procs, children, 
 @pytest.mark.parametrize(
     "argv, says",
     [
-        (["record", "--out", "{tmp}/r.mcap", "--flush", "5"], "--flush must be in (0, 1] s"),
+        (["record", "--out", "{tmp}/r.mcap", "--flush", "5"], "argument --flush: must be a number > 0 and <= 1"),
         (["record", "--out", "{tmp}/r.mcap", "--table", "bad/table"], "table must match"),
-        (["replay", "{tmp}/nowhere.mcap"], "no such file"),
-        (["replay", "{tmp}/nowhere.mcap", "--speed", "0"], "--speed must be > 0"),
+        (["replay", "{tmp}/nowhere.mcap"], "argument file: no readable file"),
+        (["replay", "--speed", "0", "{tmp}/nowhere.mcap"], "argument --speed: must be a number > 0"),
         (["report", "{tmp}/nowhere", "--out", "{tmp}/rep"], "no such records file"),
     ],
 )

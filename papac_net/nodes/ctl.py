@@ -15,7 +15,7 @@ import threading
 import time
 from typing import Any
 
-from papac_net.nodes.task_node import identifier
+from papac_net.argtypes import float_in, identifier
 from papac_net.wire import contract as c
 from papac_net.wire.codec import Inbox, Outbox
 from papac_net.wire.session import add_zenoh_args, session_from_args
@@ -28,8 +28,12 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_zenoh_args(p)
     p.add_argument("--by", type=identifier, default="experimenter", help="who sends it (echoed in the acknowledgement)")
     p.add_argument("--note", default=None, help="why, for the task's log (at most 256 characters)")
-    p.add_argument("--timeout", type=float, default=10.0, help="give up after this many seconds")
-    p.add_argument("--repeat", type=float, default=0.5, help="re-send the command this often until acknowledged (s)")
+    p.add_argument(
+        "--timeout", type=float_in(0, 3600, lo_open=True), default=10.0, help="give up after this many seconds"
+    )
+    p.add_argument(
+        "--repeat", type=float_in(0.01, 60), default=0.5, help="re-send the command this often until acknowledged (s)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

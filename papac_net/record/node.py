@@ -18,11 +18,11 @@ import logging
 import signal
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
 import zenoh
 
+from papac_net.argtypes import float_in, input_file, output_file
 from papac_net.nodes.node import setup_logging
 from papac_net.record.recorder import Recorder
 from papac_net.task import load_task_config
@@ -38,18 +38,27 @@ FIFO_SAMPLES = 1 << 16
 
 def add_args(p: argparse.ArgumentParser) -> None:
     add_zenoh_args(p)
-    p.add_argument("--out", type=Path, required=True, help="the MCAP file to write (replaced if it exists)")
-    p.add_argument("--layout", type=Path, default=None, help="layout TOML for the scene (default: the shipped one)")
-    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: until signalled)")
-    p.add_argument("--scene-rate", type=float, default=30.0, help="Foxglove scene updates at most this often (Hz)")
-    p.add_argument("--flush", type=float, default=0.5, help="end a chunk and flush at least this often (s)")
+    p.add_argument("--out", type=output_file, required=True, help="the MCAP file to write (replaced if it exists)")
+    p.add_argument(
+        "--layout", type=input_file, default=None, help="layout TOML for the scene (default: the shipped one)"
+    )
+    p.add_argument(
+        "--duration", type=float_in(0), default=0.0, help="stop after this many seconds (0: until signalled)"
+    )
+    p.add_argument(
+        "--scene-rate",
+        type=float_in(0, 1000, lo_open=True),
+        default=30.0,
+        help="Foxglove scene updates at most this often (Hz)",
+    )
+    p.add_argument(
+        "--flush", type=float_in(0, 1, lo_open=True), default=0.5, help="end a chunk and flush at least this often (s)"
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
 
 
 def run(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
-    if args.flush <= 0 or args.flush > 1.0:
-        raise SystemExit("error: --flush must be in (0, 1] s")
     if args.scene_rate <= 0:
         raise SystemExit("error: --scene-rate must be > 0 Hz")
     layout = load_task_config(args.layout).layout

@@ -16,10 +16,10 @@ import signal
 import threading
 import time
 from collections.abc import Iterable
-from pathlib import Path
 
 from mcap.records import Channel, Message
 
+from papac_net.argtypes import float_in, input_file
 from papac_net.nodes.node import setup_logging
 from papac_net.record import reader
 from papac_net.wire import contract as c
@@ -55,17 +55,19 @@ def plan(messages: Iterable[tuple[Channel, Message]], table: str, speed: float =
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("file", type=Path, help="an MCAP file written by papac record")
+    p.add_argument("file", type=input_file, help="an MCAP file written by papac record")
     add_zenoh_args(p)
-    p.add_argument("--speed", type=float, default=1.0, help="time scale: 2 replays twice as fast (> 0)")
-    p.add_argument("--delay", type=float, default=1.0, help="wait this long for peers to link before the first put (s)")
+    p.add_argument(
+        "--speed", type=float_in(0, 1000, lo_open=True), default=1.0, help="time scale: 2 replays twice as fast (> 0)"
+    )
+    p.add_argument(
+        "--delay", type=float_in(0, 60), default=1.0, help="wait this long for peers to link before the first put (s)"
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
 
 
 def run(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
-    if not args.speed > 0:
-        raise SystemExit(f"error: --speed must be > 0, got {args.speed}")
     if not args.file.is_file():
         raise SystemExit(f"error: {args.file}: no such file")
     rec = reader.read(args.file)

@@ -17,12 +17,11 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict
-from pathlib import Path
 from typing import Any
 
 import msgspec
 
-from papac_net.argtypes import identifier, port
+from papac_net.argtypes import float_in, identifier, input_file, port
 from papac_net.nodes.node import Node, setup_logging
 from papac_net.task import load_task_config
 from papac_net.wire import contract as c
@@ -208,8 +207,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--actor", type=identifier, default="human", help="the actor a player's hand is")
     p.add_argument("--agent", type=identifier, default="papac", help="the agent whose hand is drawn")
     p.add_argument("--token", default=None, help="the player's token (default: a random one, printed in the URL)")
-    p.add_argument("--layout", type=Path, default=None, help="layout TOML until the task answers (default: shipped)")
-    p.add_argument("--rate", type=float, default=60.0, help="frames a second to each page")
+    p.add_argument(
+        "--layout", type=input_file, default=None, help="layout TOML until the task answers (default: shipped)"
+    )
+    p.add_argument("--rate", type=float_in(1, 240), default=60.0, help="frames a second to each page")
     p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
 
 
