@@ -58,9 +58,12 @@ def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch
     s = json.loads(out.stdout.strip().splitlines()[-1])
     assert s["trials_completed"] >= 30, s
     # Checked by the demo's own subscriber on bridge/<id>/command, independent of the bridge.
-    assert s["commands_checked"] > 30 * 1000, s
-    assert s["limit_violations"] == 0, s
-    assert s["separation_violations"] == 0, s
+    why = json.dumps({k: s.get(k) for k in (
+        "trials_completed", "commands_checked", "limit_violations", "separation_violations", "min_separation_m",
+        "protective_stops", "watchdog_stops", "tracking_error_p99_m", "bridge_loop", "restarts")})  # fmt: skip
+    assert s["commands_checked"] > 30 * 1000, why
+    assert s["limit_violations"] == 0, why
+    assert s["separation_violations"] == 0, why
     assert s["min_separation_m"] is not None and s["tracking_error_p99_m"] is not None
     assert s["restarts"] == {"task": 0, "agent": 0, "tracker": 0, "bridge": 0}
     # The arm reports its keep-out and PAPAc goes round its base on the table side: the

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import secrets
 import signal
 import sys
@@ -37,6 +38,7 @@ from papac_net.sim import SimResult, summarise
 
 #: How long the web node may take to start serving before the URL is printed anyway (s).
 WEB_START_S = 30.0
+WEB_UP = re.compile(r"papac web: http://[^\s:]+:(\d+)/")
 
 
 def _text(path: Path) -> str:
@@ -80,8 +82,8 @@ def run(args: argparse.Namespace) -> int:
     args.records = Path(args.records) if args.records else run_dir / "trials.jsonl"
     args.records.unlink(missing_ok=True)
     (run_dir / f"submovements-{AGENT_ID}.jsonl").unlink(missing_ok=True)
-    if args.port == 0:
-        args.port = free_port()
+    # --port 0: the web node binds a free port itself and says which (no race with
+    # another process for a port chosen here and released).
     token = secrets.token_urlsafe(16)
     children = build_children(args, run_dir, free_port(), token)
     host = "127.0.0.1" if args.host in ("127.0.0.1", "localhost", "::1") else args.host
@@ -101,11 +103,15 @@ def run(args: argparse.Namespace) -> int:
         (run_dir / "pids.json").write_text(json.dumps({ch.name: ch.proc.pid for ch in children if ch.proc}))
         web = next(ch for ch in children if ch.name == "web")
         deadline = time.monotonic() + WEB_START_S
-        while "papac web: http://" not in _text(web.log_path) and time.monotonic() < deadline and not stop:
+        while (m := WEB_UP.search(_text(web.log_path))) is None and time.monotonic() < deadline and not stop:
             if web.proc is not None and web.proc.poll() is not None:
                 break  # reported by the supervision loop below
             time.sleep(0.05)
-        print(f"papac play: open http://{host}:{args.port}/?token={token}", flush=True)
+        if m is not None:  # the page is being served: the URL works from now on
+            print(f"papac play: open http://{host}:{m.group(1)}/?token={token}", flush=True)
+        elif not stop and web.proc is not None and web.proc.poll() is None:
+            print(f"papac play: the web node is not serving after {WEB_START_S:.0f} s; see {web.log_path}",
+                  file=sys.stderr, flush=True)  # fmt: skip
         print(f"papac play: {total} trials; logs in {run_dir}, records in {args.records}", file=sys.stderr, flush=True)
         done = -1
         progress = None if sys.stderr.isatty() else Progress("papac play", total, sys.stderr)
