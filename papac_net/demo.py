@@ -126,9 +126,24 @@ def papac_argv(*args: str) -> list[str]:
     return [sys.executable, "-m", "papac_net.cli", *args]
 
 
+_READ: dict[Path, tuple[tuple[int, int], list]] = {}
+
+
 def read_records(path: Path) -> list:
-    """The trial records in the task's records file (its header and markers skipped)."""
-    return read_trials(path)
+    """The trial records in the task's records file (its header and markers skipped).
+
+    Supervisors poll this 5 times a second while the file grows by a record every few
+    seconds (and to megabytes of paths in a long session): it is parsed again only when
+    its size or modification time changed."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return []
+    stamp = (st.st_size, st.st_mtime_ns)
+    hit = _READ.get(path)
+    if hit is None or hit[0] != stamp:
+        hit = _READ[path] = (stamp, read_trials(path))
+    return list(hit[1])
 
 
 def read_submovements(path: Path) -> list[SubMovement]:

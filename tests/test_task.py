@@ -120,3 +120,22 @@ def test_targets_balanced_and_blocks_split():
     assert t.trials_total == 300
     per_block = collections.Counter((b, tg) for b, tg in t.schedule)
     assert set(per_block.values()) == {30}
+
+
+def test_the_supervisors_records_reader_sees_every_append(tmp_path):
+    """``demo.read_records`` re-reads only when the file changed, and never misses a change."""
+    from papac_net.demo import read_records
+    from papac_net.model import ModelParams
+    from papac_net.nodes.task_node import record_to_json
+    from papac_net.sim import run_sim
+    from papac_net.task import load_task_config
+
+    recs = run_sim(ModelParams(), load_task_config(None), trials=3, seed=1).records
+    path = tmp_path / "trials.jsonl"
+    assert read_records(path) == []
+    path.write_text(record_to_json(recs[0]) + "\n")
+    assert [r.trial for r in read_records(path)] == [0]
+    assert [r.trial for r in read_records(path)] == [0]  # unchanged: the cached parse
+    with path.open("a") as f:
+        f.write(record_to_json(recs[1]) + "\n" + record_to_json(recs[2]) + "\n")
+    assert [r.trial for r in read_records(path)] == [0, 1, 2]
