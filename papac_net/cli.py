@@ -164,6 +164,7 @@ NODE_COMMANDS: tuple[tuple[str, str], ...] = (
     ("replay", "papac_net.record.replay"),
     ("export", "papac_net.export"),
     ("report", "papac_net.report_html"),
+    ("certs", "papac_net.secure.cli"),
 )
 
 

@@ -680,3 +680,36 @@ def markdown_keys() -> str:
         if s.open_fields:
             out.append(f"| *any other* | {type_text(Open())} | optional | layout content, free-form |")
     return "\n".join(out)
+
+
+# ---------------------------------------------------------------------------
+# Who may publish what (papac_net/secure/acl.py generates the router's access control
+# from this, docs/deploy.md).
+
+#: The roles that may publish each kind, each only for itself: every key parameter but
+#: the table is the publishing node's own (``tracker/<its id>/hand``,
+#: ``status/<its role>/<its id>``); the task's keys have none.  For the layout
+#: queryable, "publish" is declaring it and replying.  ``demo`` is the experimenter
+#: (``papac ctl``, a demo's supervisor); ``viewer`` (osc-out, a recorder) publishes only
+#: its own status and liveliness.
+PUBLISHERS: dict[Kind, tuple[str, ...]] = {
+    Kind.TRACKER_HAND: ("tracker",),
+    Kind.TASK_STATE: ("task",),
+    Kind.TASK_LAYOUT: ("task",),
+    Kind.TASK_EVENTS: ("task",),
+    Kind.TASK_CONTROL: ("demo",),
+    Kind.AGENT_SETPOINT: ("agent",),
+    Kind.AGENT_STATE: ("agent",),
+    # Whatever moves the agent's hand: its motion bridge, or, with none, the agent itself
+    # (it moves its simulated hand).  One of them, never both: see MOVER_KINDS.
+    Kind.HAND_ACTUAL: ("bridge", "agent"),
+    Kind.BRIDGE_STATE: ("bridge",),
+    Kind.BRIDGE_COMMAND: ("bridge",),
+    Kind.NODE_STATUS: ROLES,
+    Kind.ALIVE: ROLES,
+}
+
+#: Kinds with one publisher per id: the first role of PUBLISHERS[kind] that the
+#: deployment has a node of for that id (a bridge ``papac`` takes ``hand/papac/actual``
+#: from agent ``papac``).
+MOVER_KINDS: frozenset[Kind] = frozenset({Kind.HAND_ACTUAL})

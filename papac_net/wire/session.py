@@ -123,6 +123,32 @@ def _is_loopback(endpoint: str) -> bool:
         return False
 
 
+#: The certificate and key files a TLS config names (transport/link/tls/...).
+TLS_FILE_KEYS = (
+    "root_ca_certificate",
+    "listen_certificate",
+    "listen_private_key",
+    "connect_certificate",
+    "connect_private_key",
+)
+
+
+def _resolve_tls_files(cfg: zenoh.Config, path: Path) -> None:
+    # Relative paths are the config file's neighbours (papac certs writes them so), not
+    # the working directory's: a node's files can then be copied anywhere together.
+    # A secure config whose files are missing is refused here, by name, rather than
+    # left to fail as a link that silently never comes up.
+    for name in TLS_FILE_KEYS:
+        key = f"transport/link/tls/{name}"
+        value = _get(cfg, key)
+        if value is None:
+            continue
+        f = Path(value) if Path(value).is_absolute() else path.parent / value
+        if not f.is_file():
+            raise ZenohConfigError(f"zenoh config {path}: {key}: {f}: no such file")
+        _set(cfg, key, str(f.resolve()), str(path))
+
+
 def _endpoints(value: Any) -> list[str]:
     # listen/endpoints may be a list or a {router, peer, client} map.
     if isinstance(value, dict):
@@ -160,6 +186,7 @@ def build_config(
                 _set(cfg, key, DEFAULTS[key], origin)
         if _get(cfg, "listen/endpoints") == _get(zenoh.Config(), "listen/endpoints"):
             _set(cfg, "listen/endpoints", DEFAULTS["listen/endpoints"], origin)
+        _resolve_tls_files(cfg, path)
 
     if listen is not None:
         _set(cfg, "listen/endpoints", list(listen), "--listen")
@@ -172,7 +199,12 @@ def build_config(
     if any(e in listening for e in connecting):
         _set(cfg, "connect/endpoints", [e for e in connecting if e not in listening], origin)
 
-    for ep in _endpoints(_get(cfg, "listen/endpoints")) + _endpoints(_get(cfg, "connect/endpoints")):
+    endpoints = _endpoints(_get(cfg, "listen/endpoints")) + _endpoints(_get(cfg, "connect/endpoints"))
+    if any(ep.startswith("tls/") for ep in endpoints) and _get(cfg, "transport/link/tls/root_ca_certificate") is None:
+        raise ZenohConfigError(
+            f"{origin}: a tls/ endpoint needs transport/link/tls/root_ca_certificate (the lab CA, papac certs)"
+        )
+    for ep in endpoints:
         if not _is_loopback(ep):
             log.warning("zenoh endpoint %s is not loopback: traffic may leave this host", ep)
     _set(cfg, MULTICAST_KEY, False, "papac-net")  # belt and braces; see module docstring

@@ -1,0 +1,271 @@
+"""papac certs: a lab CA, one certificate and Zenoh config per node, and a router config.
+
+Writes into ``--out``: ``ca.pem`` (the CA's certificate, every node needs it),
+``ca-private/ca.key`` (the CA's key: keep it off the nodes, offline if you can),
+``<role>-<id>.pem``, ``.key`` and ``.json5`` per node, ``router-<id>.*`` likewise with
+the router's config (mutual TLS required, access control generated from the wire
+contract for ``--table``), and ``nodes.json`` (what was issued, so a later run that adds
+or renews one node keeps the router's access control for all of them).  Run it again on
+the same folder to issue more or renewed certificates from the same CA (docs/deploy.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from papac_net.argtypes import int_in
+from papac_net.secure import acl, configs
+from papac_net.secure.certs import (
+    CA_CERT,
+    CA_KEY,
+    CA_KEY_DIR,
+    CERT_ROLES,
+    NODE_DAYS,
+    CertError,
+    NodeId,
+    cert_pem,
+    issue,
+    key_pem,
+    load_ca,
+    make_ca,
+    private_dir,
+    write_private,
+    write_public,
+)
+from papac_net.wire.contract import validate_id
+from papac_net.wire.session import TASK_PORT
+
+MANIFEST = "nodes.json"
+
+#: What ``papac demo`` runs (task, PAPAc, the simulated human), a recorder and the
+#: experimenter's ``papac ctl``.  Add ``--node bridge:papac`` for a motion bridge.
+DEFAULT_NODES = ("task:table", "agent:papac", "tracker:human", "viewer:recorder", "demo:ctl")
+ROUTER = NodeId("router", "main")
+
+
+def _node(text: str) -> NodeId:
+    try:
+        return NodeId.parse(text)
+    except CertError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _table(text: str) -> str:
+    try:
+        return validate_id(text, "table")
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _host(text: str) -> str:
+    if not text or any(ch in text for ch in "/ ?#[]") or text.count(":") == 1:
+        raise argparse.ArgumentTypeError(f"must be a host name or an IP address, got {text!r}")
+    return text
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a TCP port 1..65535, got {text!r}")
+    return port
+
+
+def out_dir(text: str) -> Path:
+    """A folder for ``papac certs``: missing (made 0700), or one it made before, or empty."""
+    p = Path(text)
+    if p.exists() and not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} exists and is not a folder")
+    if p.is_dir() and any(p.iterdir()) and not (p / CA_CERT).is_file():
+        raise argparse.ArgumentTypeError(f"{text!r} is not empty and holds no {CA_CERT}: not a papac certs folder")
+    try:
+        private_dir(p)
+        probe = p / ".papac-certs-probe"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise argparse.ArgumentTypeError(f"cannot write in {text!r}: {e.strerror or e}") from None
+    return p
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=out_dir, required=True, metavar="DIR", help="folder to write into (made 0700)")
+    p.add_argument(
+        "--node",
+        type=_node,
+        action="append",
+        default=None,
+        metavar="ROLE:ID",
+        help=f"a node to issue for, repeatable; ROLE one of {', '.join(CERT_ROLES)} "
+        f"(default: {' '.join(DEFAULT_NODES)}, and the router main on a first run)",
+    )
+    p.add_argument(
+        "--table", type=_table, default=None, help="table the access control is for (default: the folder's, or default)"
+    )
+    p.add_argument(
+        "--router-host",
+        type=_host,
+        action="append",
+        default=None,
+        metavar="HOST",
+        help="a name or address of the router's host besides 127.0.0.1 and localhost, repeatable; "
+        "the first is what the nodes connect to (default: 127.0.0.1)",
+    )
+    p.add_argument(
+        "--port", type=_port, default=None, help=f"the router's TLS port (default: the folder's, or {TASK_PORT})"
+    )
+    p.add_argument(
+        "--days",
+        type=int_in(1, 3650),
+        default=NODE_DAYS,
+        metavar="N",
+        help=f"node certificates' validity (default {NODE_DAYS})",
+    )
+    p.add_argument(
+        "--new-ca",
+        action="store_true",
+        help="make a new CA even if the folder has one (CA rotation, docs/deploy.md); the old ca.pem is kept "
+        "as ca-old.pem and both are trusted until you next run without --keep-old-ca",
+    )
+    p.add_argument(
+        "--keep-old-ca",
+        action="store_true",
+        help="keep trusting ca-old.pem (the CA before the last --new-ca) while nodes switch over",
+    )
+
+
+def _read_manifest(out: Path) -> dict:
+    path = out / MANIFEST
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+        data["nodes"] = [NodeId.parse(n) for n in data.get("nodes", [])]
+        return data
+    except (ValueError, TypeError, AttributeError, CertError) as e:
+        raise CertError(f"{path}: not a papac certs manifest: {e}") from None
+
+
+def issue_all(
+    out: Path,
+    nodes: list[NodeId],
+    table: str,
+    port: int,
+    router_hosts: list[str],
+    days: int = NODE_DAYS,
+    new_ca: bool = False,
+    keep_old_ca: bool = False,
+) -> list[Path]:
+    """Issue ``nodes`` (a router among them or not) into ``out``; rewrite the router's
+    config for every node issued so far.  Returns the files written."""
+    private_dir(out)
+    written: list[Path] = []
+    old_ca = out / "ca-old.pem"
+    if new_ca or not (out / CA_CERT).is_file():
+        if new_ca and (out / CA_CERT).is_file():
+            os.replace(out / CA_CERT, old_ca)
+        ca_key, ca_cert = make_ca()
+        private_dir(out / CA_KEY_DIR)
+        write_private(out / CA_KEY, key_pem(ca_key))
+        written.append(out / CA_KEY)
+    else:
+        ca_key, ca_cert = load_ca(out)
+    # ca.pem is what every node trusts: this CA, and during a CA rotation the old one too.
+    bundle = cert_pem(ca_cert)
+    if old_ca.is_file() and (new_ca or keep_old_ca):
+        bundle += old_ca.read_bytes()
+    write_public(out / CA_CERT, bundle)
+    written.append(out / CA_CERT)
+
+    manifest = _read_manifest(out)
+    routers = [n for n in nodes if n.role == "router"] or [n for n in manifest.get("nodes", []) if n.role == "router"]
+    if len(routers) > 1:
+        raise CertError(f"--node: one router per folder, got {', '.join(n.cn for n in routers)}")
+    router = routers[0] if routers else ROUTER
+    if router not in nodes and (
+        new_ca or not (out / f"{router.cn}.pem").is_file() or router_hosts != manifest.get("router_hosts", [])
+    ):
+        nodes = [*nodes, router]  # the router's certificate must come from the CA and name its hosts
+    everyone = list(dict.fromkeys([*manifest.get("nodes", []), *nodes]))
+    hosts = router_hosts or ["127.0.0.1"]
+    connect = [configs.tls_endpoint(hosts[0], port)]
+    for node in nodes:
+        server = node.role == "router"
+        key, cert = issue(
+            ca_key,
+            ca_cert,
+            node.cn,
+            hosts=["127.0.0.1", "localhost", *router_hosts] if server else None,
+            server=server,
+            days=days,
+        )
+        write_private(out / f"{node.cn}.key", key_pem(key))
+        write_public(out / f"{node.cn}.pem", cert_pem(cert))
+        written += [out / f"{node.cn}.key", out / f"{node.cn}.pem"]
+        if not server:
+            cfg = out / f"{node.cn}.json5"
+            configs.write(
+                cfg,
+                configs.client_config(node, connect),
+                f"papac-net: {node.role} {node.id} on table {table}, a client of the router at {connect[0]}.\n"
+                f"Generated by papac certs; certificate paths are relative to this file.\n"
+                f"Run: papac <command> --zenoh-config {cfg.name} ...",
+            )
+            written.append(cfg)
+    listen = list(dict.fromkeys(configs.tls_endpoint(h, port) for h in ["127.0.0.1", *router_hosts]))
+    router_cfg = out / f"{router.cn}.json5"
+    configs.write(
+        router_cfg,
+        configs.router_config(router, listen, acl.access_control(table, everyone)),
+        f"papac-net: the router of table {table}: mutual TLS required, default deny,\n"
+        f"each node may publish only its own keys (generated from the wire contract by papac certs).",
+    )
+    written.append(router_cfg)
+    write_public(
+        out / MANIFEST,
+        (
+            json.dumps(
+                {
+                    "table": table,
+                    "port": port,
+                    "router_hosts": router_hosts,
+                    "nodes": [f"{n.role}:{n.id}" for n in everyone],
+                },
+                indent=2,
+            )
+            + "\n"
+        ).encode(),
+    )
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        manifest = _read_manifest(args.out)
+        first = not manifest
+        nodes = args.node if args.node is not None else [NodeId.parse(n) for n in DEFAULT_NODES]
+        if args.node is None and not first:
+            print(
+                f"papac certs: --node: {args.out} already has certificates; name the node(s) to issue or renew",
+                file=sys.stderr,
+            )
+            return 2
+        nodes = list(dict.fromkeys(nodes))
+        table = args.table or manifest.get("table", "default")
+        port = args.port or manifest.get("port", TASK_PORT)
+        hosts = args.router_host if args.router_host is not None else manifest.get("router_hosts", [])
+        written = issue_all(args.out, nodes, table, port, hosts, args.days, args.new_ca, args.keep_old_ca)
+    except CertError as e:
+        print(f"papac certs: {e}", file=sys.stderr)
+        return 2
+    print(f"papac certs: {len(written)} files in {args.out} (table {table}, router on port {port})")
+    for p in written:
+        print(f"  {p.relative_to(args.out)}")
+    print(f"  keep {CA_KEY} off the nodes: it is needed only to issue certificates")
+    return 0
