@@ -269,3 +269,34 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {p.relative_to(args.out)}")
     print(f"  keep {CA_KEY} off the nodes: it is needed only to issue certificates")
     return 0
+
+
+#: Where the generated examples are shipped (tests/test_secure_acl.py keeps them current).
+EXAMPLES_DIR = Path(__file__).resolve().parents[2] / "deploy" / "secure"
+
+
+def examples() -> dict[str, str]:
+    """The shipped example files, by name: what ``papac certs --out DIR`` writes for the
+    default nodes on table ``default``, the router's config and one node's."""
+    nodes = [NodeId.parse(n) for n in DEFAULT_NODES]
+    connect = [configs.tls_endpoint("127.0.0.1", TASK_PORT)]
+    agent = NodeId("agent", "papac")
+    return {
+        f"{ROUTER.cn}.json5": configs.dumps(
+            configs.router_config(ROUTER, connect, acl.access_control("default", [*nodes, ROUTER])),
+            "papac-net: an example router config (table default, the nodes papac certs issues by default).\n"
+            "Generated: papac certs --out DIR writes one like it for your own nodes and table.",
+        ),
+        f"{agent.cn}.json5": configs.dumps(
+            configs.client_config(agent, connect),
+            "papac-net: an example node config (agent papac), a client of the router at tls/127.0.0.1:7447.\n"
+            "Generated: papac certs --out DIR writes one for each node, next to its certificate and key.",
+        ),
+    }
+
+
+def write_examples(folder: Path = EXAMPLES_DIR) -> None:
+    """Rewrite the shipped examples (after a change to the contract's publishers)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in examples().items():
+        (folder / name).write_text(text)
