@@ -21,6 +21,9 @@ from papac_net.secure.certs import CA_CERT, NodeId
 #: Same retry and lease as papac_net.wire.session.DEFAULTS, for the same reasons.
 _RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
 _TX = {"lease": 2000, "keep_alive": 4}
+#: A client's ``open()`` returns only once it has reached the router, and fails after
+#: this long (ms): nodes may start a little before the router, not minutes before.
+CLIENT_CONNECT_TIMEOUT_MS = 10000
 _SCOUTING = {"multicast": {"enabled": False, "listen": False}, "gossip": {"enabled": False}}
 
 
@@ -33,7 +36,12 @@ def client_config(node: NodeId, connect: list[str]) -> dict[str, Any]:
     """A node's client config: connect (mutual TLS) to the router at ``connect``."""
     return {
         "mode": "client",
-        "connect": {"endpoints": connect, "exit_on_failure": False, "retry": _RETRY},
+        "connect": {
+            "endpoints": connect,
+            "timeout_ms": CLIENT_CONNECT_TIMEOUT_MS,
+            "exit_on_failure": False,
+            "retry": _RETRY,
+        },
         "listen": {"endpoints": []},
         "scouting": _SCOUTING,
         "transport": {

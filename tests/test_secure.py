@@ -1,0 +1,287 @@
+"""A secure table with real Zenoh sessions: a router (its own process) requiring mutual
+TLS and applying the access control papac certs generates, and clients with and
+without the right certificates.
+
+Denials are silent, and a session's own subscriber sees its own denied put, so delivery
+is always judged by a *third* session (a viewer with its own certificate), and every
+"receives nothing" is paired with a legitimate publish on the same key that the viewer
+*does* receive, sent after the forged one by the same session: Zenoh keeps one session's
+messages in order, so once the legitimate one has arrived the forged one would have too.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import trustme
+import zenoh
+from netutil import Child, free_tcp_port, wait_for
+
+from papac_net.secure import cli as certs_cli
+from papac_net.secure.certs import NodeId
+from papac_net.wire import contract as c
+from papac_net.wire.session import ZenohConfigError, open_session
+
+T = "t1"
+NODES = [
+    NodeId("task", "table"),
+    NodeId("agent", "papac"),
+    NodeId("tracker", "human"),
+    NodeId("bridge", "papac"),
+    NodeId("viewer", "web"),
+    NodeId("viewer", "recorder"),
+]
+CONNECT_S = 10.0
+
+
+class Secure:
+    """A certs folder, its router running in a child process, and client sessions."""
+
+    def __init__(self, out: Path, port: int) -> None:
+        self.out, self.port = out, port
+        self.sessions: list[zenoh.Session] = []
+        self.router: Child | None = None
+
+    def start_router(self) -> None:
+        cfg = str(self.out / "router-main.json5")
+        self.router = Child(
+            f"""
+            import sys
+            from papac_net.wire.session import ZenohConfigError, open_session
+            s = open_session({cfg!r})
+            print("router up", flush=True)
+            sys.stdin.read()
+            s.close()
+            """
+        )
+        self.router.expect("router up", 20)
+
+    def config(self, cn: str, **tls: object) -> Path:
+        """``cn``'s client config, with ``tls`` entries changed (None removes one), giving
+        up on the router after 1.5 s instead of 10."""
+        text = (self.out / f"{cn}.json5").read_text()
+        cfg = json.loads("".join(ln for ln in text.splitlines(keepends=True) if not ln.startswith("//")))
+        cfg["connect"]["timeout_ms"] = 1500
+        for k, v in tls.items():
+            if v is None:
+                cfg["transport"]["link"]["tls"].pop(k, None)
+            else:
+                cfg["transport"]["link"]["tls"][k] = v
+        path = self.out / f"{cn}-{len(self.sessions)}-variant.json5"
+        path.write_text(json.dumps(cfg))
+        return path
+
+    def open(self, config: str | Path, connected: bool = True) -> zenoh.Session:
+        s = open_session(str(self.out / f"{config}.json5") if isinstance(config, str) else str(config))
+        self.sessions.append(s)
+        if connected:
+            assert wait_for(lambda: list(s.info.routers_zid()), CONNECT_S), f"{config} never reached the router"
+        return s
+
+    def close(self) -> None:
+        for s in self.sessions:
+            s.close()
+        if self.router is not None:
+            self.router.close()
+
+
+@pytest.fixture
+def secure(tmp_path: Path, watch) -> Iterator[Secure]:
+    out = tmp_path / "certs"
+    port = free_tcp_port()
+    certs_cli.issue_all(out, NODES, T, port, [])
+    sec = Secure(out, port)
+    sec.start_router()
+    watch.add(lambda: [("router", sec.router.output())])
+    try:
+        yield sec
+    finally:
+        sec.close()
+
+
+class Seen:
+    """What a viewer's subscription received: (key, payload) in arrival order."""
+
+    def __init__(self, session: zenoh.Session, key_expr: str) -> None:
+        self.items: list[tuple[str, bytes]] = []
+        self._lock = threading.Lock()
+        self.sub = session.declare_subscriber(key_expr, self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            self.items.append((str(sample.key_expr), sample.payload.to_bytes()))
+
+    def has(self, key: str, payload: bytes) -> bool:
+        with self._lock:
+            return (key, payload) in self.items
+
+    def payloads(self, key: str) -> list[bytes]:
+        with self._lock:
+            return [p for k, p in self.items if k == key]
+
+
+def _warm_up(pub: zenoh.Session, key: str, seen: Seen) -> None:
+    """Put on ``key`` until the viewer hears it: the subscription has reached the router."""
+    deadline = time.monotonic() + CONNECT_S
+    while not seen.has(key, b"warm-up"):
+        assert time.monotonic() < deadline, f"the viewer never heard {key}"
+        pub.put(key, b"warm-up")
+        time.sleep(0.05)
+
+
+def test_a_client_without_a_certificate_or_with_another_cas_cannot_connect(secure: Secure) -> None:
+    viewer = secure.open("viewer-web")
+    seen = Seen(viewer, c.table_keys(T))
+    tracker = secure.open("tracker-human")  # the control: the real certificate connects
+    hand = c.tracker_hand_key(T, "human")
+    _warm_up(tracker, hand, seen)
+
+    # The same CN from a CA the router does not trust.
+    other = trustme.CA()
+    fake = other.issue_cert("tracker-human", common_name="tracker-human")
+    fake.private_key_pem.write_to_path(str(secure.out / "fake.key"))
+    fake.cert_chain_pems[0].write_to_path(str(secure.out / "fake.pem"))
+    (secure.out / "other-ca.pem").write_bytes(other.cert_pem.bytes())
+    intruders = {
+        "no certificate": secure.config(
+            "tracker-human", connect_certificate=None, connect_private_key=None, enable_mtls=False
+        ),
+        "another CA": secure.config("tracker-human", connect_certificate="fake.pem", connect_private_key="fake.key"),
+        "another CA, trusting it too": secure.config(
+            "tracker-human",
+            root_ca_certificate="other-ca.pem",
+            connect_certificate="fake.pem",
+            connect_private_key="fake.key",
+        ),
+    }
+    plain = secure.out / "plain-tcp.json5"
+    plain.write_text(
+        json.dumps({"mode": "client", "connect": {"endpoints": [f"tcp/127.0.0.1:{secure.port}"], "timeout_ms": 1500}})
+    )
+    intruders["plain TCP"] = plain
+    # A client opens only once it has reached its router: each of these keeps retrying
+    # (every 250 ms to 1 s) until it gives up.
+    for name, cfg in intruders.items():
+        try:
+            secure.open(cfg, connected=False)
+        except ZenohConfigError as e:
+            assert "Unable to connect" in str(e), (name, e)
+        else:
+            pytest.fail(f"{name}: reached the router")
+    # The control: the same variant with the real certificate does connect.
+    secure.open(secure.config("tracker-human"))
+    tracker.put(hand, b"real")
+    assert wait_for(lambda: seen.has(hand, b"real"), CONNECT_S)
+    time.sleep(0.3)
+    assert set(seen.payloads(hand)) == {b"warm-up", b"real"}
+
+
+def test_a_certificate_publishes_only_its_own_keys(secure: Secure) -> None:
+    viewer = secure.open("viewer-web")
+    seen = Seen(viewer, c.table_keys(T))
+    s = {
+        cn: secure.open(cn) for cn in ("tracker-human", "agent-papac", "bridge-papac", "viewer-recorder", "task-table")
+    }
+    hand, setpoint = c.tracker_hand_key(T, "human"), c.agent_setpoint_key(T, "papac")
+    command, actual = c.bridge_command_key(T, "papac"), c.hand_actual_key(T, "papac")
+    state = c.task_state_key(T)
+    _warm_up(s["tracker-human"], hand, seen)
+    _warm_up(s["agent-papac"], setpoint, seen)
+
+    # An intruder with a certificate from the right CA but no place on the table.
+    certs_cli.issue_all(secure.out, [NodeId("tracker", "intruder")], T, secure.port, [])
+    intruder = secure.open("tracker-intruder")  # connects (the CA is right) ...
+    forged = {
+        "tracker-human": [(setpoint, b"tracker forged a setpoint"), (command, b"tracker forged a command")],
+        "agent-papac": [(hand, b"agent forged a human hand"), (actual, b"agent forged the bridge's actual hand")],
+        "viewer-recorder": [(state, b"recorder forged a task state"), (setpoint, b"recorder forged a setpoint")],
+        "bridge-papac": [(setpoint, b"bridge forged a setpoint"), (state, b"bridge forged a task state")],
+    }
+    legit = {
+        "tracker-human": (hand, b"real hand"),
+        "agent-papac": (setpoint, b"real setpoint"),
+        "viewer-recorder": (c.node_status_key(T, "viewer", "recorder"), b"real status"),
+        "bridge-papac": (command, b"real command"),
+    }
+    for cn, puts in forged.items():
+        for key, payload in puts:
+            s[cn].put(key, payload)
+    for key in (hand, setpoint, command, state):
+        intruder.put(key, b"intruder")  # ... but may publish nothing
+    for cn, (key, payload) in legit.items():
+        s[cn].put(key, payload)
+    s["bridge-papac"].put(actual, b"real actual")
+    s["task-table"].put(state, b"real state")
+    for key, payload in [*legit.values(), (actual, b"real actual"), (state, b"real state")]:
+        assert wait_for(lambda k=key, p=payload: seen.has(k, p), CONNECT_S), f"the viewer never heard {key}"
+    time.sleep(0.3)  # the intruder's puts have no legitimate one after them to wait for
+    heard = {p for _, p in seen.items}
+    for puts in forged.values():
+        for key, payload in puts:
+            assert payload not in heard, f"{payload.decode()} on {key}: delivered"
+    assert b"intruder" not in heard
+
+
+def test_liveliness_and_the_layout_query_work_for_the_permitted_roles(secure: Secure) -> None:
+    viewer = secure.open("viewer-web")
+    events: list[tuple[str, str]] = []
+    lock = threading.Lock()
+
+    def on_alive(sample: zenoh.Sample) -> None:
+        with lock:
+            events.append((str(sample.key_expr), "del" if sample.kind == zenoh.SampleKind.DELETE else "put"))
+
+    live_sub = viewer.liveliness().declare_subscriber(f"papac/{T}/alive/**", on_alive, history=True)
+    task, agent, tracker = (secure.open(cn) for cn in ("task-table", "agent-papac", "tracker-human"))
+    forged_token = tracker.liveliness().declare_token(c.alive_key(T, "agent", "second"))
+    tokens = {
+        "task": task.liveliness().declare_token(c.alive_key(T, "task", "table")),
+        "agent": agent.liveliness().declare_token(c.alive_key(T, "agent", "papac")),
+        "tracker": tracker.liveliness().declare_token(c.alive_key(T, "tracker", "human")),
+    }
+    want = {(c.alive_key(T, r, i), "put") for r, i in [("task", "table"), ("agent", "papac"), ("tracker", "human")]}
+    assert wait_for(lambda: want <= set(events), CONNECT_S), events
+    # A late subscriber with history gets the tokens already there (a liveliness query).
+    late: list[str] = []
+    late_sub = agent.liveliness().declare_subscriber(
+        f"papac/{T}/alive/**", lambda smp: late.append(str(smp.key_expr)), history=True
+    )
+    assert wait_for(lambda: {k for k, _ in want} <= set(late), CONNECT_S), late
+    got = {str(r.ok.key_expr) for r in viewer.liveliness().get(f"papac/{T}/alive/**", timeout=5) if r.ok}
+    assert got == {k for k, _ in want}
+    # A token going away is seen too.
+    tokens["agent"].undeclare()
+    assert wait_for(lambda: (c.alive_key(T, "agent", "papac"), "del") in events, CONNECT_S), events
+    assert all("second" not in k for k, _ in events) and all("second" not in k for k in late)
+    forged_token.undeclare()
+
+    # The layout: the task answers; a tracker's queryable on the same key is never asked.
+    layout = c.task_layout_key(T)
+    asked: list[str] = []
+    q_task = task.declare_queryable(layout, lambda q: q.reply(q.key_expr, b"the layout"))
+    q_forged = tracker.declare_queryable(layout, lambda q: (asked.append("tracker"), q.reply(q.key_expr, b"forged")))
+    for who in (viewer, agent):
+        replies = wait_for(lambda w=who: [r.ok.payload.to_bytes() for r in w.get(layout, timeout=2) if r.ok], CONNECT_S)
+        assert replies == [b"the layout"]
+    assert not asked
+    # A tracker may not answer queries on someone else's key either (its queryable above was never declared).
+    for x in (q_task, q_forged, live_sub, late_sub):
+        x.undeclare()
+
+
+def test_subscribing_wider_than_the_table_is_denied_whole(secure: Secure) -> None:
+    viewer = secure.open("viewer-web")
+    # Apart: a session hands what arrives for one subscription to all its matching ones.
+    wide = Seen(secure.open("viewer-recorder"), "papac/**")
+    table = Seen(viewer, c.table_keys(T))
+    tracker = secure.open("tracker-human")
+    _warm_up(tracker, c.tracker_hand_key(T, "human"), table)
+    tracker.put(c.tracker_hand_key(T, "human"), b"after")
+    assert wait_for(lambda: table.has(c.tracker_hand_key(T, "human"), b"after"), CONNECT_S)
+    time.sleep(0.3)
+    assert wide.items == []
