@@ -12,6 +12,7 @@ messages in order, so once the legitimate one has arrived the forged one would h
 from __future__ import annotations
 
 import json
+import shutil
 import threading
 import time
 from collections.abc import Iterator
@@ -285,3 +286,33 @@ def test_subscribing_wider_than_the_table_is_denied_whole(secure: Secure) -> Non
     assert wait_for(lambda: table.has(c.tracker_hand_key(T, "human"), b"after"), CONNECT_S)
     time.sleep(0.3)
     assert wide.items == []
+
+
+def test_ca_rotation_both_cas_trusted_during_the_switch(tmp_path: Path, watch) -> None:
+    port = free_tcp_port()
+    out = tmp_path / "certs"
+    certs_cli.issue_all(out, NODES, T, port, [])
+    old = tmp_path / "old"
+    shutil.copytree(out, old)  # what the nodes run with before the rotation
+    certs_cli.issue_all(out, [NodeId("agent", "papac")], T, port, [], new_ca=True)
+    # Step one of the switch: every node gets the new ca.pem (both CAs), keeping its
+    # old certificate; the router runs its new certificate and trusts both.
+    for cn in ("tracker-human", "viewer-web"):
+        for ext in ("pem", "key", "json5"):
+            shutil.copy2(old / f"{cn}.{ext}", out / f"{cn}.{ext}")
+    sec = Secure(out, port)
+    sec.start_router()
+    watch.add(lambda: [("router", sec.router.output())])
+    try:
+        viewer = sec.open("viewer-web")  # old certificate, new trust
+        seen = Seen(viewer, c.table_keys(T))
+        agent = sec.open("agent-papac")  # new certificate
+        _warm_up(agent, c.agent_setpoint_key(T, "papac"), seen)
+        sec.open("tracker-human")
+        # A node still trusting only the old CA refuses the router's new certificate:
+        # that is why ca.pem goes out to every node first.
+        stale = sec.config("tracker-human", root_ca_certificate=str(old / "ca.pem"))
+        with pytest.raises(ZenohConfigError, match="Unable to connect"):
+            sec.open(stale, connected=False)
+    finally:
+        sec.close()
