@@ -37,7 +37,6 @@ from papac_net.secure.certs import (
     write_public,
 )
 from papac_net.wire.contract import validate_id
-from papac_net.wire.session import TASK_PORT
 
 MANIFEST = "nodes.json"
 
@@ -118,7 +117,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
         "the first is what the nodes connect to (default: 127.0.0.1)",
     )
     p.add_argument(
-        "--port", type=_port, default=None, help=f"the router's TLS port (default: the folder's, or {TASK_PORT})"
+        "--port",
+        type=_port,
+        default=None,
+        help=f"the router's TLS port (default: the folder's, or {configs.ROUTER_PORT})",
     )
     p.add_argument(
         "--days",
@@ -258,7 +260,7 @@ def run(args: argparse.Namespace) -> int:
             return 2
         nodes = list(dict.fromkeys(nodes))
         table = args.table or manifest.get("table", "default")
-        port = args.port or manifest.get("port", TASK_PORT)
+        port = args.port or manifest.get("port", configs.ROUTER_PORT)
         hosts = args.router_host if args.router_host is not None else manifest.get("router_hosts", [])
         written = issue_all(args.out, nodes, table, port, hosts, args.days, args.new_ca, args.keep_old_ca)
     except CertError as e:
@@ -279,7 +281,7 @@ def examples() -> dict[str, str]:
     """The shipped example files, by name: what ``papac certs --out DIR`` writes for the
     default nodes on table ``default``, the router's config and one node's."""
     nodes = [NodeId.parse(n) for n in DEFAULT_NODES]
-    connect = [configs.tls_endpoint("127.0.0.1", TASK_PORT)]
+    connect = [configs.tls_endpoint("127.0.0.1", configs.ROUTER_PORT)]
     agent = NodeId("agent", "papac")
     return {
         f"{ROUTER.cn}.json5": configs.dumps(
@@ -289,7 +291,7 @@ def examples() -> dict[str, str]:
         ),
         f"{agent.cn}.json5": configs.dumps(
             configs.client_config(agent, connect),
-            "papac-net: an example node config (agent papac), a client of the router at tls/127.0.0.1:7447.\n"
+            f"papac-net: an example node config (agent papac), a client of the router at {connect[0]}.\n"
             "Generated: papac certs --out DIR writes one for each node, next to its certificate and key.",
         ),
     }

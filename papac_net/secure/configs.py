@@ -21,9 +21,8 @@ from papac_net.secure.certs import CA_CERT, NodeId
 #: Same retry and lease as papac_net.wire.session.DEFAULTS, for the same reasons.
 _RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
 _TX = {"lease": 2000, "keep_alive": 4}
-#: A client's ``open()`` returns only once it has reached the router, and fails after
-#: this long (ms): nodes may start a little before the router, not minutes before.
-CLIENT_CONNECT_TIMEOUT_MS = 10000
+#: The router's TLS port unless told otherwise (``papac router``'s default port).
+ROUTER_PORT = 7448
 _SCOUTING = {"multicast": {"enabled": False, "listen": False}, "gossip": {"enabled": False}}
 
 
@@ -38,7 +37,9 @@ def client_config(node: NodeId, connect: list[str]) -> dict[str, Any]:
         "mode": "client",
         "connect": {
             "endpoints": connect,
-            "timeout_ms": CLIENT_CONNECT_TIMEOUT_MS,
+            # zenoh's client fails open() at once without its router; wait for it instead,
+            # so the router and the nodes start in any order.
+            "timeout_ms": -1,
             "exit_on_failure": False,
             "retry": _RETRY,
         },
