@@ -4,6 +4,8 @@ example equals what the generator writes."""
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 
 from papac_net.secure import acl
 from papac_net.secure import cli as certs_cli
@@ -116,3 +118,13 @@ def test_shipped_examples_are_what_the_generator_writes() -> None:
         )
         body = "".join(line for line in text.splitlines(keepends=True) if not line.startswith("//"))
         assert json.loads(body)["scouting"]["multicast"]["enabled"] is False
+
+
+def test_deploy_doc_embeds_the_generated_table() -> None:
+    text = (Path(__file__).resolve().parents[1] / "docs" / "deploy.md").read_text()
+    m = re.search(r"<!-- BEGIN GENERATED: publishers -->\n(.*)\n<!-- END GENERATED: publishers -->", text, re.S)
+    assert m is not None, "docs/deploy.md lacks the generated block markers"
+    assert m.group(1) == acl.markdown_publishers(), (
+        "docs/deploy.md is stale: replace the generated block with "
+        "`python -c 'from papac_net.secure.acl import markdown_publishers; print(markdown_publishers())'`"
+    )

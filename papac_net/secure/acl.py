@@ -146,3 +146,23 @@ def access_control(table: str, nodes: Sequence[NodeId]) -> dict[str, Any]:
         rules += own
         policies.append({"id": node.cn, "rules": [r["id"] for r in own], "subjects": [node.cn]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
+
+
+def markdown_publishers() -> str:
+    """The generated table of docs/deploy.md: what each role's certificate may write."""
+    out = ["| role | may publish (`<id>`: the node's own id) |", "|---|---|"]
+    for role in c.ROLES:
+        keys = []
+        for kind, roles in c.PUBLISHERS.items():
+            if role not in roles:
+                continue
+            spec = c.REGISTRY[kind]
+            key = spec.pattern.replace("<role>", role)
+            for name in spec.params[1:]:
+                key = key.replace(f"<{name}>", "<id>")
+            what = {"queryable": " (declare, reply)", "liveliness": " (token)"}.get(spec.style, "")
+            if kind in c.MOVER_KINDS and roles.index(role) > 0:
+                what += f" only with no {', '.join(roles[: roles.index(role)])} of the same id"
+            keys.append(f"`{key}`{what}")
+        out.append(f"| {role} | {', '.join(keys)} |")
+    return "\n".join(out)
