@@ -156,6 +156,7 @@ DEFAULT_SAMPLES = 6000
 NODE_COMMANDS: tuple[tuple[str, str], ...] = (
     ("task", "papac_net.nodes.task_node"),
     ("agent", "papac_net.nodes.agent_node"),
+    ("router", "papac_net.nodes.router"),
     ("demo", "papac_net.demo"),
     ("ctl", "papac_net.nodes.ctl"),
     ("web", "papac_net.web.node"),

@@ -6,6 +6,10 @@ loopback port.  Gossip scouting (which rides on those TCP links, never on UDP) t
 each peer the others' loopback locators, and peers then connect to each other directly,
 so data between two non-task nodes does not depend on the task node staying up.
 
+The router topology (``papac router``, deploy/zenoh-router.json5 and
+deploy/zenoh-client.json5): one router listens on :data:`ROUTER_ENDPOINT`, and every
+node, the task node included, is a client of it; all data goes through the router.
+
 Multicast scouting would send UDP to 224.0.0.224 on a real interface, so it is off in
 every config this module opens: the built-in defaults, the shipped files, and any file
 you pass.  A file that turns it *on* is refused (:class:`ZenohConfigError` naming
@@ -38,9 +42,16 @@ TASK_ENDPOINT = f"tcp/127.0.0.1:{TASK_PORT}"
 #: Every other node's listener: loopback, port chosen by the OS.
 EPHEMERAL_ENDPOINT = "tcp/127.0.0.1:0"
 
+#: ``papac router``'s default listener.  Not the task node's port, so a router and a
+#: peer-topology task node can run on one host side by side.
+ROUTER_PORT = 7448
+ROUTER_ENDPOINT = f"tcp/127.0.0.1:{ROUTER_PORT}"
+
 DEPLOY_DIR = Path(__file__).resolve().parents[2] / "deploy"
 PEER_CONFIG = DEPLOY_DIR / "zenoh-peer.json5"
 LISTEN_CONFIG = DEPLOY_DIR / "zenoh-listen.json5"
+ROUTER_CONFIG = DEPLOY_DIR / "zenoh-router.json5"
+CLIENT_CONFIG = DEPLOY_DIR / "zenoh-client.json5"
 
 MULTICAST_KEY = "scouting/multicast/enabled"
 
@@ -65,6 +76,29 @@ DEFAULTS: dict[str, Any] = {
     # once) is declared gone, and its liveliness tokens dropped, after this long.
     "transport/link/tx/lease": 2000,
     "transport/link/tx/keep_alive": 4,
+}
+
+#: ``papac router``'s built-in defaults; deploy/zenoh-router.json5 says the same thing
+#: with comments (a test keeps them equal).
+ROUTER_DEFAULTS: dict[str, Any] = {
+    **DEFAULTS,
+    "mode": "router",
+    "connect/endpoints": [],
+    "listen/endpoints": [ROUTER_ENDPOINT],
+    # The router itself connects to nobody it hears of; peers that connect to it still
+    # learn each other's locators through it.
+    "scouting/gossip/autoconnect": [],
+}
+
+#: What a client's file gets for keys it leaves unset (deploy/zenoh-client.json5 sets
+#: them all): a client talks to its router only, so it listens on nothing, and it waits
+#: for the router at open() (zenoh's client default fails at once), so nodes and the
+#: router start in any order.
+CLIENT_DEFAULTS: dict[str, Any] = {
+    "connect/endpoints": [ROUTER_ENDPOINT],
+    "connect/timeout_ms": -1,
+    "connect/exit_on_failure": False,
+    "listen/endpoints": [],
 }
 
 
@@ -123,20 +157,24 @@ def _is_loopback(endpoint: str) -> bool:
         return False
 
 
-def _endpoints(value: Any) -> list[str]:
+def _endpoints(value: Any, mode: str = "peer") -> list[str]:
     # listen/endpoints may be a list or a {router, peer, client} map.
     if isinstance(value, dict):
-        value = value.get("peer") or []
+        value = value.get(mode) or []
     return [str(e) for e in value or []]
 
 
 def build_config(
-    config_file: str | Path | None = None, connect: Iterable[str] | None = None, listen: Iterable[str] | None = None
+    config_file: str | Path | None = None,
+    connect: Iterable[str] | None = None,
+    listen: Iterable[str] | None = None,
+    defaults: dict[str, Any] | None = None,
 ) -> zenoh.Config:
     """The zenoh.Config :func:`open_session` would open (see there)."""
+    defaults = DEFAULTS if defaults is None else defaults
     if config_file is None:
         cfg = zenoh.Config()
-        for key, value in DEFAULTS.items():
+        for key, value in defaults.items():
             _set(cfg, key, value, "built-in defaults")
         origin = "built-in defaults"
     else:
@@ -157,9 +195,12 @@ def build_config(
         # interface and scout by multicast; give them ours instead.
         for key in ("mode", MULTICAST_KEY, "scouting/multicast/listen"):
             if _get(cfg, key) is None:
-                _set(cfg, key, DEFAULTS[key], origin)
-        if _get(cfg, "listen/endpoints") == _get(zenoh.Config(), "listen/endpoints"):
-            _set(cfg, "listen/endpoints", DEFAULTS["listen/endpoints"], origin)
+                _set(cfg, key, defaults[key], origin)
+        unset = zenoh.Config()
+        fill = CLIENT_DEFAULTS if _get(cfg, "mode") == "client" else {"listen/endpoints": defaults["listen/endpoints"]}
+        for key, value in fill.items():
+            if _get(cfg, key) == _get(unset, key):
+                _set(cfg, key, value, origin)
 
     if listen is not None:
         _set(cfg, "listen/endpoints", list(listen), "--listen")
@@ -167,12 +208,13 @@ def build_config(
         _set(cfg, "connect/endpoints", list(connect), "--connect")
     # Connecting to the address we listen on is a loop, not a peer: drop it, so the
     # task node can use the default file with just --listen tcp/127.0.0.1:7447.
-    listening = set(_endpoints(_get(cfg, "listen/endpoints")))
-    connecting = _endpoints(_get(cfg, "connect/endpoints"))
+    mode = str(_get(cfg, "mode"))
+    listening = set(_endpoints(_get(cfg, "listen/endpoints"), mode))
+    connecting = _endpoints(_get(cfg, "connect/endpoints"), mode)
     if any(e in listening for e in connecting):
         _set(cfg, "connect/endpoints", [e for e in connecting if e not in listening], origin)
 
-    for ep in _endpoints(_get(cfg, "listen/endpoints")) + _endpoints(_get(cfg, "connect/endpoints")):
+    for ep in _endpoints(_get(cfg, "listen/endpoints"), mode) + _endpoints(_get(cfg, "connect/endpoints"), mode):
         if not _is_loopback(ep):
             log.warning("zenoh endpoint %s is not loopback: traffic may leave this host", ep)
     _set(cfg, MULTICAST_KEY, False, "papac-net")  # belt and braces; see module docstring
@@ -180,7 +222,10 @@ def build_config(
 
 
 def open_session(
-    config_file: str | None = None, connect: list[str] | None = None, listen: list[str] | None = None
+    config_file: str | None = None,
+    connect: list[str] | None = None,
+    listen: list[str] | None = None,
+    defaults: dict[str, Any] | None = None,
 ) -> zenoh.Session:
     """Open a Zenoh session with multicast scouting off.
 
@@ -190,6 +235,11 @@ def open_session(
     the listen endpoints unset gets papac-net's values, not zenoh's.
     ``connect``/``listen``: if given, replace the file's endpoint lists.  An endpoint
     that is both listened on and connected to is dropped from connect.
+    ``defaults``: the built-in values to use instead of :data:`DEFAULTS` (``papac
+    router`` passes :data:`ROUTER_DEFAULTS`).  A file in client mode that leaves its
+    endpoints unset connects to :data:`ROUTER_ENDPOINT` and listens on nothing.
+    A client's ``open()`` waits for its router when the file says so
+    (``connect/timeout_ms: -1``, as deploy/zenoh-client.json5 does).
 
     Raises :class:`ZenohConfigError` for a missing or unparseable file, a file that
     enables multicast scouting, a malformed endpoint or a port that cannot be bound.
@@ -198,7 +248,7 @@ def open_session(
     interpreter exits is closed then, because a zenoh session with Python callbacks
     declared otherwise hangs the interpreter's shutdown.
     """
-    cfg = build_config(config_file, connect, listen)
+    cfg = build_config(config_file, connect, listen, defaults)
     if _get(cfg, MULTICAST_KEY) is not False:  # the one call to zenoh.open in the project
         raise AssertionError("refusing to open a zenoh session with multicast scouting on")
     try:
@@ -207,11 +257,13 @@ def open_session(
         raise ZenohConfigError(f"cannot open zenoh session: {_zmsg(e)}") from None
     _OPEN[:] = [s for s in _OPEN if not s.is_closed()]
     _OPEN.append(session)
+    mode = str(_get(cfg, "mode"))
     log.info(
-        "zenoh session %s: listen %s, connect %s",
+        "zenoh session %s (%s): listen %s, connect %s",
         session.zid(),
-        _endpoints(_get(cfg, "listen/endpoints")),
-        _endpoints(_get(cfg, "connect/endpoints")),
+        mode,
+        _endpoints(_get(cfg, "listen/endpoints"), mode),
+        _endpoints(_get(cfg, "connect/endpoints"), mode),
     )
     return session
 
