@@ -22,13 +22,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import signal
-import socket
-import subprocess
 import sys
 import tempfile
-import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from papac_net import plugins
@@ -39,30 +34,18 @@ from papac_net.nodes.task_node import add_study_args, read_trials
 from papac_net.plugins import load
 from papac_net.sim import AGENT, SimResult, summarise
 
+# Supervision lives in papac_net.supervisor; these names stay importable from here.
+from papac_net.supervisor import (  # noqa: F401
+    LOG_TAIL_LINES,
+    Child,
+    Supervisor,
+    death_report,
+    free_port,
+    log_tail,
+    papac_argv,
+)
+
 AGENT_ID, HUMAN_ID = AGENT, "human"
-
-#: Lines of a dead child's log shown with the report of its death.
-LOG_TAIL_LINES = 20
-
-
-def log_tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
-    """The last ``lines`` lines of the log file ``path`` ("" when it is unreadable)."""
-    try:
-        text = path.read_text(errors="replace")
-    except OSError:
-        return ""
-    return "\n".join(text.splitlines()[-lines:])
-
-
-def death_report(prog: str, name: str, rc: int, log_path: Path) -> str:
-    """What ``prog`` prints when its child ``name`` exited with ``rc``: the exit code,
-    the log's path and its last lines, indented."""
-    tail = log_tail(log_path)
-    head = f"{prog}: {name} died (exit {rc}); see {log_path}"
-    if not tail:
-        return head + " (its log is empty)"
-    shown = "\n".join("    " + line for line in tail.splitlines())
-    return f"{head}; its last lines:\n{shown}"
 
 
 def validate_inputs(args: argparse.Namespace):  # noqa: ANN201 (TaskConfig: imported lazily)
@@ -82,48 +65,6 @@ def validate_inputs(args: argparse.Namespace):  # noqa: ANN201 (TaskConfig: impo
         _, default = plugins.load("papac.parameters", "motion")()
         load_toml(type(default), motion_config)
     return cfg
-
-
-def free_port() -> int:
-    """A TCP port on loopback nobody listens on now."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@dataclass
-class Child:
-    """One supervised node process."""
-
-    name: str
-    argv: list[str]
-    log_path: Path
-    proc: subprocess.Popen | None = None
-    restarts: int = 0
-    log: object = field(default=None, repr=False)
-
-    def start(self) -> None:
-        self.log = self.log_path.open("ab")
-        self.proc = subprocess.Popen(
-            self.argv, stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
-        )
-
-    def stop(self, timeout: float = 5.0) -> None:
-        p = self.proc
-        if p is not None and p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-            try:
-                p.wait(timeout)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-        if self.log is not None:
-            self.log.close()  # type: ignore[attr-defined]
-            self.log = None
-
-
-def papac_argv(*args: str) -> list[str]:
-    return [sys.executable, "-m", "papac_net.cli", *args]
 
 
 _READ: dict[Path, tuple[tuple[int, int], list]] = {}
@@ -277,7 +218,6 @@ def run(args: argparse.Namespace) -> int:
     write_run_info(args, run_dir)
     port = free_port()
     children = build_children(args, run_dir, port)
-    by_name = {ch.name: ch for ch in children}
     print(f"papac demo: {total} trials, logs and records in {run_dir}", file=sys.stderr)
     bar = None
     progress = None
@@ -287,68 +227,36 @@ def run(args: argparse.Namespace) -> int:
         bar = tqdm(total=total + cfg.protocol.practice_trials, unit="trial", desc="papac demo", file=sys.stderr)
     else:
         progress = Progress("papac demo", total, sys.stderr)
-    interrupted = False
-
-    def on_sigint(signum, frame):  # noqa: ANN001
-        nonlocal interrupted
-        interrupted = True
-
-    old = signal.signal(signal.SIGINT, on_sigint)
-    signal.signal(signal.SIGTERM, on_sigint)
-    failed: str | None = None
     done_count = 0
-    t_start = time.monotonic()
 
-    def write_pids() -> None:  # for operators (and tests) who need to find a child
-        (run_dir / "pids.json").write_text(json.dumps({ch.name: ch.proc.pid for ch in children if ch.proc}))
+    def tick() -> None:
+        nonlocal done_count
+        recs = read_records(run_dir / "trials.jsonl")
+        n = len(recs)
+        if bar is not None and n != done_count:
+            bar.update(n - done_count)
+        if progress is not None:
+            progress.update(recs, AGENT_ID)
+        done_count = n
 
     watch = None
+    sup = Supervisor(
+        "papac demo",
+        children,
+        restart=args.restart,
+        max_restarts=args.max_restarts,
+        timeout=args.timeout,
+        pids_file=run_dir / "pids.json",
+    )
     try:
-        for ch in children:
-            ch.start()
-        write_pids()
-        if args.driver != "none":
-            watch_mod = load("papac.watches", "motion")
-            watch = watch_mod.CommandWatch(args.table, args.motion_config, port, AGENT_ID, HUMAN_ID)
-        while not interrupted:
-            time.sleep(0.2)
-            recs = read_records(run_dir / "trials.jsonl")
-            n = len(recs)
-            if bar is not None and n != done_count:
-                bar.update(n - done_count)
-            if progress is not None:
-                progress.update(recs, AGENT_ID)
-            done_count = n
-            task = by_name["task"].proc
-            if task is not None and task.poll() == 0:
-                break  # the session is over
-            for ch in children:
-                rc = ch.proc.poll() if ch.proc else None
-                if rc is None:
-                    continue
-                print(death_report("papac demo", ch.name, rc, ch.log_path), file=sys.stderr, flush=True)
-                if args.restart and ch.restarts < args.max_restarts:
-                    ch.restarts += 1
-                    print(f"papac demo: restarting {ch.name} ({ch.restarts}/{args.max_restarts})", file=sys.stderr)
-                    ch.stop()
-                    ch.start()
-                    write_pids()
-                else:
-                    failed = ch.name
-                    break
-            if failed:
-                break
-            if args.timeout and time.monotonic() - t_start > args.timeout:
-                print(f"papac demo: timed out after {args.timeout:.0f} s", file=sys.stderr)
-                failed = "timeout"
-                break
+        with sup:
+            if args.driver != "none":
+                watch_mod = load("papac.watches", "motion")
+                watch = watch_mod.CommandWatch(args.table, args.motion_config, port, AGENT_ID, HUMAN_ID)
+            outcome = sup.run(tick)
     finally:
-        # The recorder (if any) last, so it sees everything the others said.
-        for ch in sorted(reversed(children), key=lambda ch: ch.name == "recorder"):
-            ch.stop()
         if watch is not None:
             watch.close()
-        signal.signal(signal.SIGINT, old)
         if bar is not None:
             bar.close()
     records = read_records(run_dir / "trials.jsonl")
@@ -359,7 +267,7 @@ def run(args: argparse.Namespace) -> int:
         "papac-human (network)",
         records,
         {AGENT_ID: subs},
-        time.monotonic() - t_start,
+        sup.elapsed(),
         actors=(AGENT_ID, HUMAN_ID),
     )
     summary = summarise(res)
@@ -369,9 +277,9 @@ def run(args: argparse.Namespace) -> int:
     print(results_table(summary))
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
-    if interrupted:
+    if outcome.interrupted:
         return 130
-    if failed:
+    if outcome.failed:
         return 1
     return 0 if summary["trials_completed"] == total else 1
 

@@ -15,26 +15,15 @@ import json
 import math
 import re
 import secrets
-import signal
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 from papac_net import plugins
 from papac_net.argtypes import float_in, identifier, input_file, int_in, output_dir, output_file, port
-from papac_net.demo import (
-    AGENT_ID,
-    HUMAN_ID,
-    Child,
-    death_report,
-    free_port,
-    papac_argv,
-    read_records,
-    read_submovements,
-    validate_inputs,
-)
+from papac_net.demo import AGENT_ID, HUMAN_ID, read_records, read_submovements, validate_inputs
 from papac_net.sim import SimResult, summarise
+from papac_net.supervisor import Child, Supervisor, free_port, papac_argv
 
 #: How long the web node may take to start serving before the URL is printed anyway (s).
 WEB_START_S = 30.0
@@ -87,60 +76,31 @@ def run(args: argparse.Namespace) -> int:
     token = secrets.token_urlsafe(16)
     children = build_children(args, run_dir, free_port(), token)
     host = "127.0.0.1" if args.host in ("127.0.0.1", "localhost", "::1") else args.host
-    stop = False
+    done = -1
+    progress = None if sys.stderr.isatty() else Progress("papac play", total, sys.stderr)
 
-    def on_signal(signum, frame):  # noqa: ANN001
-        nonlocal stop
-        stop = True
+    def tick() -> None:
+        nonlocal done
+        recs = read_records(args.records)
+        n = len(recs)
+        if progress is not None:
+            progress.update(recs, AGENT_ID)
+        elif n != done:
+            done = n
+            print(f"papac play: {n} of {total} trials", file=sys.stderr, flush=True)
 
-    old = signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    failed: str | None = None
-    t0 = time.monotonic()
-    try:
-        for ch in children:
-            ch.start()
-        (run_dir / "pids.json").write_text(json.dumps({ch.name: ch.proc.pid for ch in children if ch.proc}))
-        web = next(ch for ch in children if ch.name == "web")
-        deadline = time.monotonic() + WEB_START_S
-        while (m := WEB_UP.search(_text(web.log_path))) is None and time.monotonic() < deadline and not stop:
-            if web.proc is not None and web.proc.poll() is not None:
-                break  # reported by the supervision loop below
-            time.sleep(0.05)
-        if m is not None:  # the page is being served: the URL works from now on
+    sup = Supervisor("papac play", children, timeout=args.timeout, pids_file=run_dir / "pids.json")
+    with sup:
+        web = sup.child("web")
+        # The web node's death is reported by the supervision loop below.
+        m = sup.wait_for(lambda: WEB_UP.search(_text(web.log_path)) or web.poll() is not None, WEB_START_S)
+        if isinstance(m, re.Match):  # the page is being served: the URL works from now on
             print(f"papac play: open http://{host}:{m.group(1)}/?token={token}", flush=True)
-        elif not stop and web.proc is not None and web.proc.poll() is None:
+        elif not sup.interrupted and web.poll() is None:
             print(f"papac play: the web node is not serving after {WEB_START_S:.0f} s; see {web.log_path}",
                   file=sys.stderr, flush=True)  # fmt: skip
         print(f"papac play: {total} trials; logs in {run_dir}, records in {args.records}", file=sys.stderr, flush=True)
-        done = -1
-        progress = None if sys.stderr.isatty() else Progress("papac play", total, sys.stderr)
-        while not stop:
-            time.sleep(0.2)
-            recs = read_records(args.records)
-            n = len(recs)
-            if progress is not None:
-                progress.update(recs, AGENT_ID)
-            elif n != done:
-                done = n
-                print(f"papac play: {n} of {total} trials", file=sys.stderr, flush=True)
-            task = children[0].proc
-            if task is not None and task.poll() == 0:
-                break
-            dead = [ch for ch in children if ch.proc is not None and ch.proc.poll() is not None]
-            if dead:
-                failed = dead[0].name
-                rc = dead[0].proc.poll()
-                print(death_report("papac play", failed, rc, dead[0].log_path), file=sys.stderr, flush=True)
-                break
-            if args.timeout and time.monotonic() - t0 > args.timeout:
-                print(f"papac play: timed out after {args.timeout:.0f} s", file=sys.stderr)
-                failed = "timeout"
-                break
-    finally:
-        for ch in reversed(children):
-            ch.stop()
-        signal.signal(signal.SIGINT, old)
+        outcome = sup.run(tick)
     records = read_records(args.records)
     subs = read_submovements(run_dir / f"submovements-{AGENT_ID}.jsonl")
     res = SimResult(
@@ -149,16 +109,16 @@ def run(args: argparse.Namespace) -> int:
         "papac-person (browser)",
         records,
         {AGENT_ID: subs},
-        time.monotonic() - t0,
+        sup.elapsed(),
         actors=(AGENT_ID, HUMAN_ID),
     )
     summary = summarise(res)
     print(results_table(summary))
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
-    if failed:
+    if outcome.failed:
         return 1
-    return 130 if stop else 0
+    return 130 if outcome.interrupted else 0
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
