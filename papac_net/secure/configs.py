@@ -17,12 +17,13 @@ from pathlib import Path
 from typing import Any
 
 from papac_net.secure.certs import CA_CERT, NodeId
+from papac_net.wire import session as ws
 
 #: Same retry and lease as papac_net.wire.session.DEFAULTS, for the same reasons.
 _RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
 _TX = {"lease": 2000, "keep_alive": 4}
-#: The router's TLS port unless told otherwise (``papac router``'s default port).
-ROUTER_PORT = 7448
+#: The router's TLS port unless told otherwise: ``papac router``'s.
+ROUTER_PORT = ws.ROUTER_PORT
 _SCOUTING = {"multicast": {"enabled": False, "listen": False}, "gossip": {"enabled": False}}
 
 
