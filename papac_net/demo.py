@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -208,6 +209,10 @@ def write_run_info(args: argparse.Namespace, run_dir: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     from papac_net.report import Progress, results_table
 
+    if args.secure and args.driver != "none":
+        # The bridge's command watch (a plug-in) opens a plain loopback session.
+        print("papac demo: --secure: not with --driver yet (the command watch has no certificate)", file=sys.stderr)
+        return 2
     cfg = validate_inputs(args)
     total = args.trials if args.trials is not None else cfg.protocol.blocks * cfg.protocol.trials_per_block
     run_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="papac-demo-"))
@@ -218,6 +223,21 @@ def run(args: argparse.Namespace) -> int:
     write_run_info(args, run_dir)
     port = free_port()
     children = build_children(args, run_dir, port)
+    certs = None
+    if args.secure:
+        from papac_net.secure.certs import NodeId
+        from papac_net.secure.demo import secure_children
+
+        # Keys only for this run: made in a private temporary folder, removed at the end.
+        certs = Path(tempfile.mkdtemp(prefix="papac-certs-"))
+        nodes = {
+            "task": NodeId("task", "table"),
+            "agent": NodeId("agent", AGENT_ID),
+            "tracker": NodeId("tracker", HUMAN_ID),
+            "bridge": NodeId("bridge", AGENT_ID),
+            "recorder": NodeId("viewer", "recorder"),
+        }
+        children = secure_children(children, nodes, args.table, port, certs, run_dir)
     print(f"papac demo: {total} trials, logs and records in {run_dir}", file=sys.stderr)
     bar = None
     progress = None
@@ -247,6 +267,7 @@ def run(args: argparse.Namespace) -> int:
         max_restarts=args.max_restarts,
         timeout=args.timeout,
         pids_file=run_dir / "pids.json",
+        last=("recorder", "router"),  # the router after everyone, so nothing said is lost
     )
     try:
         with sup:
@@ -259,6 +280,8 @@ def run(args: argparse.Namespace) -> int:
             watch.close()
         if bar is not None:
             bar.close()
+        if certs is not None:
+            shutil.rmtree(certs, ignore_errors=True)
     records = read_records(run_dir / "trials.jsonl")
     subs = read_submovements(run_dir / f"submovements-{AGENT_ID}.jsonl")
     res = SimResult(
@@ -308,3 +331,9 @@ def add_args(p: argparse.ArgumentParser) -> None:
         help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)",
     )
     p.add_argument("--motion-config", type=input_file, default=None, help="motion bridge TOML")
+    p.add_argument(
+        "--secure",
+        action="store_true",
+        help="through a router requiring mutual TLS, with access control: certificates made for this run "
+        "(docs/deploy.md)",
+    )
