@@ -1,4 +1,4 @@
-"""A secure table with real Zenoh sessions: a router (its own process) requiring mutual
+"""A secure table with real Zenoh sessions: `papac router` (a process) requiring mutual
 TLS and applying the access control papac certs generates, and clients with and
 without the right certificates.
 
@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -21,7 +24,7 @@ from pathlib import Path
 import pytest
 import trustme
 import zenoh
-from netutil import Child, free_tcp_port, wait_for
+from netutil import free_tcp_port, wait_for
 
 from papac_net.secure import cli as certs_cli
 from papac_net.secure.certs import NodeId
@@ -46,21 +49,41 @@ class Secure:
     def __init__(self, out: Path, port: int) -> None:
         self.out, self.port = out, port
         self.sessions: list[zenoh.Session] = []
-        self.router: Child | None = None
+        self.router: subprocess.Popen | None = None
 
     def start_router(self) -> None:
-        cfg = str(self.out / "router-main.json5")
-        self.router = Child(
-            f"""
-            import sys
-            from papac_net.wire.session import ZenohConfigError, open_session
-            s = open_session({cfg!r})
-            print("router up", flush=True)
-            sys.stdin.read()
-            s.close()
-            """
-        )
-        self.router.expect("router up", 20)
+        """``papac router`` with the generated config, waited for until it listens."""
+        log = self.out.parent / "router.log"
+        before = log.stat().st_size if log.exists() else 0
+        with log.open("ab") as f:
+            self.router = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "papac_net.cli",
+                    "router",
+                    "--zenoh-config",
+                    str(self.out / "router-main.json5"),
+                ],
+                stdout=f,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+            )
+        up = wait_for(lambda: "listening on" in self.router_log()[before:] or self.router.poll() is not None, 20)
+        assert up and self.router.poll() is None, self.router_log()
+
+    def router_log(self) -> str:
+        log = self.out.parent / "router.log"
+        return log.read_text(errors="replace") if log.exists() else ""
+
+    def stop_router(self) -> None:
+        if self.router is not None and self.router.poll() is None:
+            self.router.send_signal(signal.SIGTERM)
+            try:
+                self.router.wait(10)
+            except subprocess.TimeoutExpired:
+                self.router.kill()
+                self.router.wait()
 
     def config(self, cn: str, **tls: object) -> Path:
         """``cn``'s client config, with ``tls`` entries changed (None removes one), giving
@@ -87,8 +110,7 @@ class Secure:
     def close(self) -> None:
         for s in self.sessions:
             s.close()
-        if self.router is not None:
-            self.router.close()
+        self.stop_router()
 
 
 @pytest.fixture
@@ -98,7 +120,7 @@ def secure(tmp_path: Path, watch) -> Iterator[Secure]:
     certs_cli.issue_all(out, NODES, T, port, [])
     sec = Secure(out, port)
     sec.start_router()
-    watch.add(lambda: [("router", sec.router.output())])
+    watch.add(lambda: [("router", sec.router_log())], stop=sec.stop_router)
     try:
         yield sec
     finally:
@@ -302,7 +324,7 @@ def test_ca_rotation_both_cas_trusted_during_the_switch(tmp_path: Path, watch) -
             shutil.copy2(old / f"{cn}.{ext}", out / f"{cn}.{ext}")
     sec = Secure(out, port)
     sec.start_router()
-    watch.add(lambda: [("router", sec.router.output())])
+    watch.add(lambda: [("router", sec.router_log())], stop=sec.stop_router)
     try:
         viewer = sec.open("viewer-web")  # old certificate, new trust
         seen = Seen(viewer, c.table_keys(T))
@@ -316,3 +338,21 @@ def test_ca_rotation_both_cas_trusted_during_the_switch(tmp_path: Path, watch) -
             sec.open(stale, connected=False)
     finally:
         sec.close()
+
+
+def test_clients_rejoin_a_restarted_router(secure: Secure) -> None:
+    viewer = secure.open("viewer-web")
+    seen = Seen(viewer, c.table_keys(T))
+    tracker = secure.open("tracker-human")
+    hand = c.tracker_hand_key(T, "human")
+    _warm_up(tracker, hand, seen)
+    secure.stop_router()
+    assert wait_for(lambda: not list(tracker.info.routers_zid()), CONNECT_S)
+    secure.start_router()
+    assert wait_for(lambda: list(tracker.info.routers_zid()) and list(viewer.info.routers_zid()), CONNECT_S)
+    # Subscriptions are declared again on the new link: the viewer hears the tracker again.
+    deadline = time.monotonic() + CONNECT_S
+    while not seen.has(hand, b"after the restart"):
+        assert time.monotonic() < deadline, "the viewer never heard the tracker after the router came back"
+        tracker.put(hand, b"after the restart")
+        time.sleep(0.05)
