@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 import trustme
 import zenoh
-from netutil import free_tcp_port, wait_for
+from netutil import free_tcp_port, records, wait_for
 
 from papac_net.secure import cli as certs_cli
 from papac_net.secure.certs import NodeId
@@ -33,6 +33,7 @@ from papac_net.wire.session import ZenohConfigError, open_session
 
 T = "t1"
 NODES = [
+    NodeId("demo", "ctl"),
     NodeId("task", "table"),
     NodeId("agent", "papac"),
     NodeId("tracker", "human"),
@@ -113,14 +114,29 @@ class Secure:
         self.stop_router()
 
 
-@pytest.fixture
-def secure(tmp_path: Path, watch) -> Iterator[Secure]:
+def _start(tmp_path: Path, watch, nodes: list[NodeId]) -> Secure:
     out = tmp_path / "certs"
     port = free_tcp_port()
-    certs_cli.issue_all(out, NODES, T, port, [])
+    certs_cli.issue_all(out, nodes, T, port, [])
     sec = Secure(out, port)
     sec.start_router()
     watch.add(lambda: [("router", sec.router_log())], stop=sec.stop_router)
+    return sec
+
+
+@pytest.fixture
+def secure(tmp_path: Path, watch) -> Iterator[Secure]:
+    sec = _start(tmp_path, watch, NODES)
+    try:
+        yield sec
+    finally:
+        sec.close()
+
+
+@pytest.fixture
+def unbridged(tmp_path: Path, watch) -> Iterator[Secure]:
+    """No motion bridge: the agent moves its own hand (hand/papac/actual is the agent's)."""
+    sec = _start(tmp_path, watch, [n for n in NODES if n.role != "bridge"])
     try:
         yield sec
     finally:
@@ -356,3 +372,59 @@ def test_clients_rejoin_a_restarted_router(secure: Secure) -> None:
         assert time.monotonic() < deadline, "the viewer never heard the tracker after the router came back"
         tracker.put(hand, b"after the restart")
         time.sleep(0.05)
+
+
+def test_real_nodes_on_a_secure_table_and_papac_ctl_by_certificate(unbridged: Secure, watch) -> None:
+    """task, agent and tracker bridge as processes with their own configs; the
+    experimenter's certificate pauses the task, a tracker's cannot."""
+    secure = unbridged
+    procs: dict[str, subprocess.Popen] = {}
+    logs = secure.out.parent
+
+    def start(name: str, cn: str, *argv: str) -> None:
+        with (logs / f"{name}.log").open("ab") as f:
+            procs[name] = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "papac_net.cli",
+                    *argv,
+                    "--table",
+                    T,
+                    "--zenoh-config",
+                    str(secure.out / f"{cn}.json5"),
+                ],
+                stdout=f,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+            )
+
+    def stop() -> None:
+        for p in procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in procs.values():
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+    watch.add(lambda: [(n, (logs / f"{n}.log").read_text(errors="replace")) for n in procs], stop=stop)
+    rec = logs / "trials.jsonl"
+    start("task", "task-table", "task", "--trials", "30", "--records", str(rec), "--agent", "papac", "--actor", "human")
+    start("agent", "agent-papac", "agent", "--id", "papac", "--actor", "human")
+    start("tracker", "tracker-human", "tracker-bridge", "--source", "sim", "--actor", "human", "--agent", "papac")
+    assert wait_for(lambda: records(rec), 60), (logs / "task.log").read_text()[-3000:]
+
+    def ctl(cn: str, command: str, timeout: str) -> subprocess.CompletedProcess:
+        argv = [sys.executable, "-m", "papac_net.cli", "ctl", command, "--table", T, "--timeout", timeout]
+        argv += ["--zenoh-config", str(secure.out / f"{cn}.json5")]
+        return subprocess.run(argv, capture_output=True, text=True, timeout=60)
+
+    forged = ctl("tracker-human", "abort", "3")
+    assert forged.returncode == 1 and "no acknowledgement" in forged.stdout, forged
+    assert "abort" not in (logs / "task.log").read_text()
+    assert procs["task"].poll() is None
+    pause = ctl("demo-ctl", "pause", "20")
+    assert pause.returncode == 0 and pause.stdout.startswith("paused"), pause
