@@ -9,7 +9,9 @@ exits non-zero, with it the child is started again (up to ``--max-restarts`` tim
 restarted task resumes the session from its records (docs/sessions.md).  The run folder
 gets ``session.json``, ``layout.toml`` and ``params.toml`` (what ran, with what).
 ``--record FILE`` adds a recorder child (``papac record``), supervised like the others
-and stopped last.
+and stopped last.  ``--secure`` runs every node as a client of a router child that
+requires mutual TLS and applies the table's access control, with certificates made for
+the run (papac_net/secure/demo.py, docs/deploy.md).
 
 Every file a child would read (``--params``, ``--layout``, ``--motion-config``) is
 loaded here first, so a bad one ends the demo with one line naming the key and the

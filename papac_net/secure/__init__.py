@@ -4,5 +4,6 @@
 - :mod:`.acl`: the router's access control, generated from the wire contract's
   :data:`papac_net.wire.contract.PUBLISHERS`;
 - :mod:`.configs`: the Zenoh configs (one client config per node, one router config);
-- :mod:`.cli`: ``papac certs``.
+- :mod:`.cli`: ``papac certs``;
+- :mod:`.demo`: ``papac demo --secure``.
 """
