@@ -10,8 +10,13 @@ node's certificate (``<role>-<id>``), so a certificate is one node.
 Zenoh filters each message type on its own, in each direction (``ingress``: from the
 subject into the router; ``egress``: from the router to the subject), and says nothing
 when it drops one, so each rule below names exactly the types one kind of traffic
-needs: a liveliness subscription with history also sends a ``liveliness_query``, a
-query needs the querier's ``query`` in and the queryable's ``reply`` in and out.
+needs (each checked by taking it out and watching tests/test_secure.py fail): a
+liveliness token is ``liveliness_token`` in from its holder and out to everyone, a
+liveliness subscription ``declare_liveliness_subscriber`` in; a query is ``query`` in
+from the querier and out to the queryable, ``reply`` in from it and out to the querier.
+``liveliness_query`` (a subscription's history, a liveliness get) is allowed too,
+though with every node a client of one router the router answers those itself from the
+tokens it holds, and they pass without it.
 """
 
 from __future__ import annotations
