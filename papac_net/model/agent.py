@@ -23,7 +23,9 @@ import numpy as np
 
 from papac_net.model import decision
 from papac_net.model.angles import wrap
+from papac_net.model.avoid import avoid_term, goal_fade
 from papac_net.model.keepout import KeepOut, approach_cap, steer_point
+from papac_net.model.margin import approach_cap as margin_cap
 from papac_net.model.params import HandModelParams
 
 _exp, _atan2, _hypot, _cos, _sin, _sqrt = math.exp, math.atan2, math.hypot, math.cos, math.sin, math.sqrt
@@ -73,6 +75,10 @@ class Perception:
     co_vy: float = 0.0
     held: bool = False  # the motion bridge is holding my hand back (stopped or lagging)
     keep_out: KeepOut | None = None  # where my own hand cannot go (an arm's base): go round it
+    # A motion bridge is in the loop: avoid the co-actor's moving hand (avoid.py) and keep
+    # a separation (margin.py), to the bridge's S_p (m) if known (nan: own clearance).
+    avoid: bool = False
+    s_p: float = math.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,6 +146,7 @@ class HandAgent:
     gain: float = 1.0  # per-movement C_v multiplier (motor variability)
     submovements: list[SubMovement] = field(default_factory=list)
     _held: bool = False
+    _side: float = 0.0  # the side to pass the co-actor's hand on (avoid.py); 0: none yet
     _current: SubMovement | None = None
     rng: random.Random = field(init=False)  # trial-level draws: rest and pass locations
     _noise: np.random.Generator = field(init=False)  # per-step white noise, drawn in blocks
@@ -309,7 +316,7 @@ class HandAgent:
 
         if goal == _REST:  # (goal_position, inlined: this is the hot path)
             gx, gy = self.rest_x, self.rest_y
-            room = prm.make_room
+            room = prm.avoid.make_room if per.avoid else prm.make_room
             if room and per.coactor_known:
                 # A person pulls the resting hand back from a hand closing in on it.
                 rx, ry = gx - per.co_x, gy - per.co_y
@@ -336,7 +343,32 @@ class HandAgent:
         acc = -hp.b_g * self.phi_dot - hp.k_g * e * (_exp(-hp.c1 * d_g) + hp.c2)
         closing = 0.0
         d_o = math.inf
-        if per.coactor_present and per.coactor_known:
+        avoid = per.avoid and per.coactor_present and per.coactor_known
+        if avoid:  # a motion bridge in the loop: the moving obstacle (avoid.py)
+            av = prm.avoid
+            s_p = per.s_p
+            d_keep = s_p + av.keep if s_p == s_p else av.clearance  # (nan: no S_p, my own clearance)
+            ox, oy = per.co_x - x, per.co_y - y
+            d_o = _hypot(ox, oy)
+            term, self._side = avoid_term(
+                x,
+                y,
+                phi,
+                self.v,
+                _atan2(dy, dx),
+                per.co_x,
+                per.co_y,
+                per.co_vx,
+                per.co_vy,
+                self._side,
+                self.rest_x,
+                self.rest_y,
+                prm.avoid,
+            )
+            acc += term * goal_fade(_hypot(gx - per.co_x, gy - per.co_y), d_keep)
+            if d_o > 1e-9:
+                closing = -(ox * per.co_vx + oy * per.co_vy) / d_o
+        elif per.coactor_present and per.coactor_known:
             ox, oy = per.co_x - x, per.co_y - y
             d_o = _hypot(ox, oy)
             if d_o > 1e-9:
@@ -353,6 +385,10 @@ class HandAgent:
             v_star *= s if s > 0.0 else 0.0
         if ko is not None and _hypot(gx - ko.cx, gy - ko.cy) > ko.radius:  # (a sub-goal inside: go on)
             cap = approach_cap(ko, x, y, phi, prm.keep_out.approach_time)
+            if v_star > cap:
+                v_star = cap
+        if avoid:  # keep the separation: the bridge's S_p plus a margin, or my own clearance
+            cap = margin_cap(x, y, phi, per.co_x, per.co_y, gx, gy, d_keep, av.tau_m, av.slide)
             if v_star > cap:
                 v_star = cap
         vdd = -sp.b_v * self.v_dot - sp.k_v * (self.v - v_star)

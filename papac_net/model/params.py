@@ -93,6 +93,71 @@ class KeepOutParams:
 
 
 @dataclass(frozen=True, slots=True)
+class AvoidParams:
+    """Avoiding the co-actor's moving hand (avoid.py, margin.py): on only where a motion
+    bridge is in the loop (``Perception.avoid``); eq 6's own obstacle term otherwise."""
+
+    k_o: float = param(
+        12000.0,
+        "1/s^2",
+        "ours: eq 6's form; beats the goal term within ~0.3 m, fades by ~0.5 m (docs/model.md)",
+        "[0, 1e5]",
+        "repulsion stiffness of the moving obstacle",
+    )
+    c3: float = param(2.0, "1/rad", "ours: eq 6's form (docs/model.md)", "[0, 100]", "angular decay of the repulsion")
+    c4: float = param(12.0, "1/m", "ours: eq 6's form, exp(-c4 d) (docs/model.md)", "[0, 1000]", "distance decay")
+    horizon: float = param(
+        0.3,
+        "s",
+        "ours: about a reach's first half; the Discussion's velocity term",
+        "[0, 2]",
+        "look-ahead: the obstacle is taken where its velocity puts it after min(d_o / v, this)",
+    )
+    cone: float = param(
+        0.15,
+        "rad",
+        "ours: symmetry break of eq 6 for an obstacle dead ahead",
+        "[0, 1.5]",
+        "inside this angle of the obstacle's direction the repulsion turns to one side at full strength",
+    )
+    keep: float = param(
+        0.04,
+        "m",
+        "ours: above the bridge's resume margin (deploy/motion.toml), so a slowed approach never stops",
+        "[0, 1]",
+        "PAPAc closes in on the co-actor's hand down to the bridge's S_p plus this",
+    )
+    clearance: float = param(
+        0.25,
+        "m",
+        "ours: the simulated human keeps a robot's hand this far off (no S_p to go by)",
+        "[0, 1]",
+        "without an S_p: close in on the co-actor's hand down to this distance",
+    )
+    tau_m: float = param(
+        0.25,
+        "s",
+        "ours: slower than the bridge's slowed band allows, so the band rarely binds",
+        "(0, 10]",
+        "speed toward the co-actor's hand at most (distance - the kept distance) / this",
+    )
+    slide: float = param(
+        0.05,
+        "m/s",
+        "ours: a hand at the kept distance, heading mostly across, slides round instead of stalling",
+        "[0, 1]",
+        "speed toward the co-actor's hand allowed at and inside the kept distance",
+    )
+    make_room: float = param(
+        0.25,
+        "m",
+        "ours: yield first; a resting hand moves out of the way of a hand closing in (as make_room)",
+        "[0, 1]",
+        "while resting, keep the rest goal at least this far from the co-actor's hand",
+    )
+
+
+@dataclass(frozen=True, slots=True)
 class DecisionParams:
     """Eqs 8-10: affordance dynamics of the pick and the pass decisions.
 
@@ -206,6 +271,7 @@ class HandModelParams:
     passing: PassParams = field(default_factory=PassParams)
     noise: NoiseParams = field(default_factory=NoiseParams)
     keep_out: KeepOutParams = field(default_factory=KeepOutParams)
+    avoid: AvoidParams = field(default_factory=AvoidParams)
     arrive_distance: float = param(0.01, "m", "ours", "(0, 0.2]", "a sub-movement ends this close to its goal")
     make_room: float = param(
         0.0,

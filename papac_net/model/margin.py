@@ -1,0 +1,66 @@
+"""Keeping a separation: a cap on eq 7's target speed toward the co-actor's hand.
+
+With a motion bridge in the loop, speed and separation monitoring (docs/safety.md) slows
+the real hand once the separation falls within its slowed band above the protective
+separation distance S_p, and stops it below S_p.  A hand that only meets that limit from
+outside runs on in the model while the real hand is held, is re-anchored, and lunges
+again: stops and lag.  Here the agent keeps the margin itself, as the keep-out zone's
+approach cap does for the arm's base (keepout.py): its speed toward the co-actor's hand
+is at most
+
+    v <= s_keep / tau_m,      d_keep = S_p + keep  (PAPAc, bridged; S_p from the bridge)
+                              d_keep = clearance   (the simulated human)
+
+with s_keep the travel left along the current heading before the distance to the
+co-actor's hand falls to d_keep (none needed, no cap, when the heading passes it at
+least d_keep off, or leads away).  The hand closes in ever more slowly and comes to
+rest d_keep away unless eq 6 (avoid.py) has turned it to pass; there it may still close
+in at a small ``slide`` speed, so that a hand whose heading is mostly across slides round
+instead of stalling.  S_p is the bridge's
+own figure (``bridge/<id>/state``), which already includes PAPAc's current speed:
+slowing shrinks it, and the cap settles where both agree.  A person does not know S_p:
+the simulated human keeps its own clearance.
+"""
+
+from __future__ import annotations
+
+import math
+
+_hypot, _cos, _sin, _sqrt = math.hypot, math.cos, math.sin, math.sqrt
+
+
+def approach_cap(
+    x: float, y: float, phi: float, ox: float, oy: float, gx: float, gy: float, d_keep: float, tau_m: float,
+    slide: float = 0.0,
+) -> float:  # fmt: skip
+    """Largest speed (m/s) for a hand at (x, y) m heading ``phi`` (rad) so that, closing in
+    on the obstacle at (ox, oy) m, it comes no nearer than ``d_keep`` (m): the travel left
+    along the heading before the distance falls to ``d_keep``, over ``tau_m`` (s).
+
+    inf when heading away or when the heading passes the obstacle at least ``d_keep``
+    off.  A goal at (gx, gy) m nearer the obstacle than ``d_keep`` (a target next to the
+    co-actor's resting hand) lowers ``d_keep`` to the goal's distance: the task needs the
+    hand there, and the bridge's own slowed band takes over.
+
+    At or inside ``d_keep`` the hand may still close in at ``slide`` (m/s): heading
+    mostly across (eq 6 turning it round the obstacle) it slides round instead of
+    stopping for good with its heading still a little toward the obstacle.
+    """
+    lx, ly = ox - x, oy - y
+    d = _hypot(lx, ly)
+    if d <= 1e-9:
+        return 0.0
+    along = lx * _cos(phi) + ly * _sin(phi)  # m: distance to the point of closest approach
+    if along <= 0.0:
+        return math.inf
+    d_goal = _hypot(gx - ox, gy - oy)
+    if d_goal < d_keep:
+        d_keep = d_goal
+    miss2 = d * d - along * along  # squared distance at closest approach
+    k2 = d_keep * d_keep
+    if miss2 >= k2:
+        return math.inf
+    travel = along - _sqrt(k2 - miss2)
+    free = travel / tau_m if travel > 0.0 else 0.0
+    creep = slide * d / along  # speed whose component toward the obstacle is ``slide``
+    return free if free > creep else creep

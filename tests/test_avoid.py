@@ -1,0 +1,133 @@
+"""Avoiding the co-actor's moving hand (avoid.py) and keeping a separation (margin.py)."""
+
+import dataclasses
+import math
+
+import pytest
+
+from papac_net.model import Disc, HandAgent, ModelParams, Perception, Seat
+from papac_net.model.avoid import avoid_term, obstacle_term, pass_side, predicted_obstacle
+from papac_net.model.heading import obstacle_term as eq6_obstacle_term
+from papac_net.model.margin import approach_cap
+
+P = ModelParams()
+AV = P.agent.avoid
+START = (0.3, 0.15)
+
+
+def _carry(goal, obstacle, avoid, s_p=0.16, obstacle_v=(0.0, 0.0), seconds=4.0, params=P.agent):
+    """PAPAc carrying a disc handed to it from START to ``goal``, the co-actor's hand at
+    ``obstacle`` (moving at ``obstacle_v``).  Returns (closest approach m, time to the goal s
+    or None, lowest y reached m)."""
+    a = HandAgent(params, dt=P.dt)
+    a.seat(Seat("A", START, (0.4, 0.2)), place_at_rest=True)
+    gx, gy = goal
+    a.phi = math.atan2(gy - a.y, gx - a.x)  # heading straight for the goal, through the obstacle
+    per = Perception(
+        disc=Disc.MINE, passed_to_me=True, target_x=gx, target_y=gy, coactor_present=True, coactor_known=True
+    )
+    per.avoid, per.s_p = avoid, s_p
+    per.co_vx, per.co_vy = obstacle_v
+    closest, low = math.inf, math.inf
+    for i in range(int(seconds / P.dt)):
+        t = i * P.dt
+        per.co_x, per.co_y = obstacle[0] + obstacle_v[0] * t, obstacle[1] + obstacle_v[1] * t
+        a.step(per)
+        closest = min(closest, math.hypot(a.x - per.co_x, a.y - per.co_y))
+        low = min(low, a.y)
+        if math.hypot(a.x - gx, a.y - gy) < 0.01:
+            return closest, t, low
+    return closest, None, low
+
+
+GOALS = [(-0.6, 0.5), (0.6, 0.75), (-0.6, 0.15), (-0.3, 0.6)]
+
+
+@pytest.mark.parametrize("goal", GOALS)
+def test_a_hand_parked_on_the_straight_path_is_hit_by_eq_6_and_passed_at_a_margin_with_avoidance(goal):
+    mid = ((START[0] + goal[0]) / 2, (START[1] + goal[1]) / 2)
+    hit, t_hit, _ = _carry(goal, mid, avoid=False)
+    assert hit < 0.01  # eq 6 as printed: dead ahead, no turn (the symmetric term is zero)
+    assert t_hit is not None
+    closest, t, _ = _carry(goal, mid, avoid=True)
+    # The kept distance is S_p (0.16 m here) + keep; the heading term turns the hand first.
+    assert closest >= 0.16 + AV.keep - 0.01, closest
+    assert t is not None and t < t_hit + 1.0, (t, t_hit)
+
+
+def test_without_the_symmetry_break_the_dead_ahead_hand_is_run_into():
+    # Same stiffness, no cone: eq 6's form alone gives no turn dead ahead, and the hand
+    # creeps (at the cap's slide speed) straight into it.
+    params = dataclasses.replace(P.agent, avoid=dataclasses.replace(AV, cone=0.0))
+    closest, _, _ = _carry((-0.6, 0.15), (-0.15, 0.15), avoid=True, params=params, seconds=6.0)
+    assert closest < 0.01
+    closest, t, _ = _carry((-0.6, 0.15), (-0.15, 0.15), avoid=True, seconds=6.0)
+    assert closest > 0.19 and t is not None
+
+
+def test_a_hand_coming_head_on_is_avoided_sooner_with_its_velocity():
+    # The co-actor's hand comes straight at PAPAc along PAPAc's path at 0.8 m/s.
+    goal = (-0.6, 0.15)
+    far = (-0.6, 0.15)
+    no_lead = dataclasses.replace(P.agent, avoid=dataclasses.replace(AV, horizon=0.0))
+    with_lead, _, _ = _carry(goal, far, avoid=True, obstacle_v=(0.8, 0.0), seconds=1.2)
+    without, _, _ = _carry(goal, far, avoid=True, obstacle_v=(0.8, 0.0), seconds=1.2, params=no_lead)
+    eq6, _, _ = _carry(goal, far, avoid=False, obstacle_v=(0.8, 0.0), seconds=1.2)
+    assert eq6 < 0.02
+    assert with_lead > without + 0.02 and with_lead > 0.1, (with_lead, without)
+
+
+def test_the_term_never_vanishes_in_front_of_the_obstacle_and_keeps_its_side():
+    assert eq6_obstacle_term(0.3, 0.3, 0.2, P.agent.heading) == 0.0  # the paper's gap
+    left = obstacle_term(0.3, 0.3, 0.2, 1.0, AV)
+    right = obstacle_term(0.3, 0.3, 0.2, -1.0, AV)
+    assert left > 0.0 and right == -left
+    # Inside the cone the push keeps to the pass side even across the obstacle's bearing.
+    assert obstacle_term(0.3 - 0.5 * AV.cone, 0.3, 0.2, 1.0, AV) == left
+    # Outside the cone it is eq 6's own form with the avoidance constants.
+    e = 2 * AV.cone
+    assert obstacle_term(e, 0.0, 0.2, -1.0, AV) == pytest.approx(AV.k_o * e * math.exp(-AV.c3 * e - AV.c4 * 0.2))
+
+
+def test_pass_side_rules():
+    c = AV.cone
+    args = dict(los_x=1.0, los_y=0.0, ovx=0.0, ovy=0.0, home_x=0.0, home_y=0.0, cone=c)
+    assert pass_side(0.0, 2 * c, 0.0, 0.0, **args) == 1.0  # outside the cone: the heading's side
+    assert pass_side(1.0, -2 * c, 0.0, 0.0, **args) == -1.0
+    assert pass_side(-1.0, 0.0, 0.0, 0.0, **args) == -1.0  # inside: kept
+    assert pass_side(0.0, 0.0, 0.0, 0.5, **args) == 1.0  # none yet: the goal's side
+    moving_left = {**args, "ovy": 1.0}
+    assert pass_side(0.0, 0.0, 0.0, 0.0, **moving_left) == -1.0  # behind a hand moving left
+    home_left = {**args, "home_y": 0.3}
+    assert pass_side(0.0, 0.0, 0.0, 0.0, **home_left) == 1.0  # toward my own resting place
+    assert pass_side(0.0, 0.0, 0.0, 0.0, **args) == 1.0  # nothing to go by: left
+
+
+def test_predicted_obstacle_leads_by_the_time_to_get_there():
+    # 0.5 m away at 1 m/s: 0.5 s, capped at the horizon.
+    assert predicted_obstacle(0.0, 0.0, 1.0, 0.5, 0.0, 0.0, 1.0, 10.0) == pytest.approx((0.5, 0.5))
+    assert predicted_obstacle(0.0, 0.0, 1.0, 0.5, 0.0, 0.0, 1.0, 0.2) == pytest.approx((0.5, 0.2))
+    assert predicted_obstacle(0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 1.0, 0.2) == pytest.approx((0.5, 0.2))
+    term, side = avoid_term(0.0, 0.0, 0.0, 1.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, AV)
+    assert side == -1.0 and term < 0.0  # home to the right: pass right
+
+
+def test_approach_cap():
+    # Heading straight at a hand 0.5 m away, keep 0.2 m: 0.3 m of travel left.
+    assert approach_cap(0.0, 0.0, 0.0, 0.5, 0.0, 9.0, 9.0, 0.2, 0.25) == pytest.approx(0.3 / 0.25)
+    assert approach_cap(0.0, 0.0, 0.0, 0.2, 0.0, 9.0, 9.0, 0.2, 0.25) == 0.0
+    assert approach_cap(0.0, 0.0, math.pi, 0.5, 0.0, 9.0, 9.0, 0.2, 0.25) == math.inf  # heading away
+    # A heading that passes 0.25 m off is not capped.
+    assert approach_cap(0.0, 0.0, 0.0, 0.5, 0.25, 9.0, 9.0, 0.2, 0.25) == math.inf
+    # A goal next to the hand (a target by the co-actor's resting hand): the hand may go as
+    # near as its goal is.
+    assert approach_cap(0.0, 0.0, 0.0, 0.5, 0.0, 0.4, 0.0, 0.2, 0.25) == pytest.approx(0.4 / 0.25)
+
+
+def test_avoidance_off_is_eq_6_step_for_step():
+    # The avoidance fields left at their defaults change nothing (papac sim, the avatar-free
+    # demo): two runs, one with a Perception that only spells the defaults out.
+    goal, mid = (-0.6, 0.5), (-0.15, 0.325)
+    base = _carry(goal, mid, avoid=False, s_p=math.nan)
+    again = _carry(goal, mid, avoid=False, s_p=0.3)
+    assert base == again
