@@ -1,10 +1,12 @@
 """What every node shares: a Zenoh session, a liveliness token, strict inputs, a status
-key, a fixed-rate clock and a clean shutdown on SIGINT/SIGTERM."""
+key, a fixed-rate clock, a scheduling priority by role and a clean shutdown on
+SIGINT/SIGTERM."""
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import threading
 import time
@@ -29,6 +31,34 @@ def setup_logging(verbose: bool = False) -> None:
 #: How often a node waiting for something says so (s).
 WAIT_LOG_S = 5.0
 
+#: Niceness per role (-20..19, lower runs first).  The links of the control loop run
+#: ahead of everything else on the machine: the agent's setpoints (the motion bridge
+#: brakes when they are 0.1 s apart), the tracker's samples (the bridge's separation
+#: monitoring assumes the worst of a hand it has not seen for 0.1 s) and the bridge's
+#: own input threads.  On a shared 2-core machine a nice-0 agent missed its period by
+#: 0.1-0.7 s under load (docs/fidelity.md).  Roles not named keep the default 0.
+ROLE_NICENESS = {"agent": -10, "tracker": -10, "bridge": -10}
+
+
+def set_niceness(nice: int) -> bool:
+    """Give every thread of this process niceness ``nice``; True if it could.
+
+    On Linux niceness is per thread and a new thread inherits its creator's, so this
+    covers the threads Zenoh has started and the ones it starts later.  A negative
+    value needs CAP_SYS_NICE: without it nothing changes (False)."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, nice)
+        except ProcessLookupError:
+            continue  # a thread that has just ended
+        except OSError:  # PermissionError: no CAP_SYS_NICE
+            return False
+    return True
+
 
 class Node:
     """A Zenoh peer playing one ``role`` under one ``id`` on one table.
@@ -44,7 +74,14 @@ class Node:
         :meth:`hold_token` (a web page's player is at the table only while it plays)."""
         self.table, self.role, self.id = args.table, role, c.validate_id(id, "id")
         self.log = logging.getLogger(f"papac.{role}")
+        nice = ROLE_NICENESS.get(role)
+        # Before the session (its threads inherit it) and after (threads it started from
+        # threads that did not have it yet).
+        if nice is not None and not set_niceness(nice):
+            self.log.info("running at the default priority (niceness %d needs CAP_SYS_NICE)", nice)
         self.session = session_from_args(args)
+        if nice is not None:
+            set_niceness(nice)
         self.inbox = Inbox(logger=self.log)
         self.started = time.monotonic()
         self.stopping = threading.Event()

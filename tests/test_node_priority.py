@@ -1,0 +1,62 @@
+"""Scheduling priority by role: the agent and the tracker bridge run every thread (Zenoh's
+included) at ROLE_NICENESS; the task stays at the default."""
+
+import os
+from pathlib import Path
+
+import pytest
+from netutil import wait_for
+
+from papac_net.nodes.node import ROLE_NICENESS, set_niceness
+
+
+def thread_niceness(pid: int) -> list[int]:
+    """The niceness of every thread of process ``pid`` (field 19 of /proc/<pid>/task/*/stat)."""
+    out = []
+    for stat in Path(f"/proc/{pid}/task").glob("*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # a thread that has just ended
+        out.append(int(fields[16]))  # field 19 counted from 1, with pid and comm cut off
+    return out
+
+
+def _can_raise() -> bool:
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0) - 1)
+    except OSError:
+        return False
+    os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0) + 1)
+    return True
+
+
+def test_set_niceness_covers_every_thread_of_the_process():
+    import threading
+
+    ready, done = threading.Event(), threading.Event()
+    t = threading.Thread(target=lambda: (ready.set(), done.wait(5)))
+    t.start()
+    ready.wait(5)
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    try:
+        if not set_niceness(before + 1):  # lowering one's priority needs no privilege
+            pytest.skip("setpriority refused")
+        assert set(thread_niceness(os.getpid())) == {before + 1}
+    finally:
+        done.set()
+        t.join()
+        set_niceness(before) if _can_raise() else None
+
+
+@pytest.mark.skipif(not _can_raise(), reason="raising a priority needs CAP_SYS_NICE")
+def test_agent_and_tracker_threads_run_ahead_and_the_task_does_not(procs):
+    procs.start("task", "task", "--trials", "2", "--records", str(procs.tmp / "trials.jsonl"), listen=True)
+    agent = procs.start("agent", "agent")
+    tracker = procs.start("tracker", "tracker-bridge", "--source", "sim")
+    assert wait_for(lambda: "is here" in procs.log("agent") and "is here" in procs.log("tracker"), 20)
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    for p, role in ((agent, "agent"), (tracker, "tracker")):
+        nice = thread_niceness(p.pid)
+        assert len(nice) > 3 and set(nice) == {ROLE_NICENESS[role]}, (role, nice)
+    assert set(thread_niceness(procs.procs["task"].pid)) == {base}
