@@ -14,8 +14,15 @@ the latest inputs, ``hand/<id>/actual`` while nothing else moves the hand, and
   period, never more than 0.1 s at once (a stalled process resumes, not fast-forwards).
 - ``--bridged``: a motion bridge moves the hand and publishes ``hand/<id>/actual``.  While
   the bridge holds the hand back (a protective or watchdog stop, the bridge's ``held``, or
-  the real hand lagging the model by more than 15 cm), the model re-anchors to the actual hand instead of
-  integrating away from it, and a pass is released where the hand was held.
+  the real hand lagging the model by more than 15 cm), the model re-anchors to the actual
+  hand instead of integrating away from it, and a pass is released where the hand was
+  held.  The re-anchoring moves the setpoint at most :data:`REANCHOR_SPEED_MPS`, so the
+  bridge never sees it jump (a jump is refused, and refusals for 0.1 s are a watchdog
+  stop); after a side change it waits until the bridge has moved the hand to the new side.
+- ``--bridged`` and the bridge's state fresh: the model avoids the co-actor's moving hand
+  and keeps the separation above the bridge's S_p itself (``Perception.avoid``,
+  papac_net/model/avoid.py and margin.py), so the bridge's slowed band and stops are a
+  backstop.
 - ``--trigger sample`` also computes and publishes as soon as a tracker sample arrives
   (lowest latency; the benchmark uses it).
 """
@@ -25,6 +32,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import socket
 import sys
 import threading
@@ -52,6 +60,16 @@ REANCHOR_LAG_M = 0.15
 REANCHOR_LAG_RELEASING_M = 0.04
 ACTUAL_STALE_S = 0.1
 STOP_MODES = ("protective_stop", "watchdog_stop")
+# The bridge publishes its state at 50 Hz: older than this, the model stops using S_p.
+BRIDGE_STALE_S = 0.1
+# The bridge refuses a setpoint farther from the last one than its velocity limit (2 m/s
+# per axis) times the time between them plus 2 cm; the model itself moves up to 2.6 m/s.
+# Re-anchoring adds at most this speed, which keeps a 120 Hz stream within that bound.
+REANCHOR_SPEED_MPS = 1.2
+# After a side change the bridge has relocated once its ``relocations`` counter moves on,
+# or (a bridge that does not count them) once the actual hand is this close to the new
+# side's resting centre, where the bridge re-seats it.
+RELOCATED_M = 0.05
 STATE_PERIOD_S = 1 / 30
 
 
@@ -115,6 +133,9 @@ class Inputs:
         self.bridge_mode = "tracking"
         self.bridge_held = False
         self.keep_out: KeepOut | None = None  # the arm's, from bridge/<id>/state
+        self.bridge_arrival = -1e9
+        self.s_p = math.nan  # m, the bridge's protective separation distance (nan: it has none)
+        self.relocations = 0  # the bridge's count of side changes done
 
 
 def keep_out_from_wire(ko: Any) -> KeepOut | None:
@@ -148,6 +169,7 @@ class AgentLoop:
         setpoint: Any,
         state: Any,
         actual: Any | None,
+        bridged: bool = False,
     ) -> None:
         self.me, self.agent, self.inp, self.layout = me, agent, inp, layout
         self.log, self.inbox, self.stale_s = node.log, node.inbox, stale_s
@@ -158,6 +180,10 @@ class AgentLoop:
         self.model_t = time.monotonic()  # the wall-clock time the model has been integrated to
         self.next_state = 0.0
         self.lock = threading.Lock()
+        self.bridged = bridged
+        self.relocating = False  # a side change: the bridge is moving the hand to the new side
+        self.relocations_seen = 0  # the bridge's relocations counter at the side change
+        self.last_tick = self.model_t
 
     def tick(self, now: float, periodic: bool = True) -> None:
         """Perceive, integrate up to ``now`` (monotonic s), publish the setpoint.
@@ -179,24 +205,42 @@ class AgentLoop:
             real = inp.actual if now - inp.actual_arrival <= ACTUAL_STALE_S else None
             stopped = inp.bridge_mode in STOP_MODES or inp.bridge_held
             per.keep_out = inp.keep_out
+            per.avoid = self.bridged and now - inp.bridge_arrival <= BRIDGE_STALE_S
+            per.s_p = inp.s_p
+            relocations = inp.relocations
         if my_side is not None and my_side != self.side:
             sl = self.layout.side(my_side)
             first = self.side is None
             agent.seat(Seat(my_side, sl.rest_centre, sl.rest_size), place_at_rest=True)
             if first and anchor is not None:
                 agent.reanchor(*anchor)  # a restart: pick up where the task last saw us
+            # The bridge brakes the hand on the old side, then re-seats it at this side's
+            # resting centre: until then the actual hand is not ours to follow.
+            self.relocating = not first and self.bridged
+            self.relocations_seen = relocations
             self.side = my_side
             self.log.info("standing on side %s", my_side)
         if new_trial:
             self.trial = trial_now
             agent.new_trial()
+        if real is not None and self.relocating:
+            rc = agent.seat_.rest_centre if agent.seat_ is not None else (real[0], real[1])
+            self.relocating = (
+                relocations == self.relocations_seen and math.hypot(real[0] - rc[0], real[1] - rc[1]) > RELOCATED_M
+            )
+            if self.relocating:
+                real = None
         if real is not None:
             lag = ((agent.x - real[0]) ** 2 + (agent.y - real[1]) ** 2) ** 0.5
             per.held = stopped or lag > (REANCHOR_LAG_RELEASING_M if agent.releasing else REANCHOR_LAG_M)
             if per.held:
-                agent.reanchor(real[0], real[1], speed=real[3])
+                # Toward the real hand, no faster than the bridge accepts a setpoint to move.
+                step = REANCHOR_SPEED_MPS * max(now - self.last_tick, 0.0)
+                f = 1.0 if lag <= step else step / lag
+                agent.reanchor(agent.x + f * (real[0] - agent.x), agent.y + f * (real[1] - agent.y), speed=real[3])
         else:
             per.held = False
+        self.last_tick = now
         cap = int(MAX_CATCH_UP_S / agent.dt)
         if self.side is not None:
             steps = min(int((now - self.model_t) / agent.dt), cap)
@@ -300,6 +344,10 @@ def run(args: argparse.Namespace) -> int:
                 inp.bridge_mode = msg.mode
                 inp.bridge_held = msg.held is True
                 inp.keep_out = keep_out
+                # 1000 m is the contract's ceiling: the bridge has no human sample, no S_p.
+                inp.s_p = msg.s_p_m if msg.s_p_m < 1000.0 else math.nan
+                inp.bridge_arrival = time.monotonic()
+                inp.relocations = msg.counters.get("relocations", inp.relocations)
 
         node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me), on_actual)
         node.subscribe(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me), on_bridge)
@@ -314,7 +362,7 @@ def run(args: argparse.Namespace) -> int:
         args.log_dir.mkdir(parents=True, exist_ok=True)
         sublog = (args.log_dir / f"submovements-{me}.jsonl").open("a", encoding="utf-8")
 
-    loop = AgentLoop(me, agent, inp, layout, node, args.stale, setpoint, state, actual)
+    loop = AgentLoop(me, agent, inp, layout, node, args.stale, setpoint, state, actual, bridged=args.bridged)
     period = 1.0 / args.rate
     if trigger_on_sample:
         inp.on_sample = lambda: loop.safe_tick(periodic=False)

@@ -1,0 +1,98 @@
+"""The agent node's period with a motion bridge, without a network: re-anchoring that the
+bridge accepts, a side change, and the avoidance switched on by a fresh bridge state."""
+
+import logging
+import math
+from types import SimpleNamespace
+
+from papac_net.model import HandAgent, ModelParams
+from papac_net.nodes.agent_node import REANCHOR_SPEED_MPS, AgentLoop, Inputs
+from papac_net.task import load_task_config
+
+P = ModelParams()
+LAYOUT = load_task_config().layout
+PERIOD = 1 / 120
+# The bridge's jump test with deploy/motion.toml: per axis, 2 m/s times the time since
+# the last accepted setpoint plus 2 cm.
+JUMP_BOUND = 2.0 * PERIOD + 0.02
+
+
+class Out:
+    def __init__(self) -> None:
+        self.sent: list[dict] = []
+
+    def send(self, **fields) -> None:
+        self.sent.append(fields)
+
+
+def _loop(bridged: bool = True):
+    node = SimpleNamespace(log=logging.getLogger("test"), inbox=SimpleNamespace(rejected_counts=dict))
+    inp = Inputs()
+    inp.view.sides = {"papac": "A", "human": "B"}
+    sp = Out()
+    loop = AgentLoop("papac", HandAgent(P.agent, dt=P.dt), inp, LAYOUT, node, 0.25, sp, Out(), None, bridged=bridged)
+    return loop, inp, sp
+
+
+def _ticks(loop, n, start):
+    t = start
+    for _ in range(n):
+        t += PERIOD
+        loop.tick(t)
+    return t
+
+
+def test_a_held_hand_is_re_anchored_within_what_the_bridge_accepts():
+    loop, inp, sp = _loop()
+    t = _ticks(loop, 1, loop.model_t)
+    x0, y0 = sp.sent[-1]["p"][:2]
+    # The bridge stops the hand 0.3 m behind the model (say a protective stop).
+    with inp.lock:
+        inp.actual, inp.actual_arrival = (x0 - 0.3, y0, 0.0, 0.0), t + 1.0
+        inp.bridge_mode = "protective_stop"
+    before = len(sp.sent)
+    t = _ticks(loop, 40, t)
+    path = [s["p"] for s in sp.sent[before - 1 :]]
+    steps = [max(abs(b[0] - a[0]), abs(b[1] - a[1])) for a, b in zip(path, path[1:])]
+    # Before, the model jumped there in one period: the bridge refused that setpoint and
+    # every one after it for (0.3 - 0.02) / 2 = 0.14 s, which is a watchdog stop.
+    assert max(steps) <= REANCHOR_SPEED_MPS * PERIOD + 1e-9 < JUMP_BOUND
+    assert math.hypot(path[-1][0] - (x0 - 0.3), path[-1][1] - y0) < 1e-3  # and it gets there
+
+
+def test_after_a_side_change_the_old_sides_hand_is_not_followed():
+    loop, inp, sp = _loop()
+    t = _ticks(loop, 2, loop.model_t)
+    a_rest = LAYOUT.side("A").rest_centre
+    b_rest = LAYOUT.side("B").rest_centre
+    with inp.lock:
+        inp.view.sides = {"papac": "B", "human": "A"}
+        # The bridge brakes the arm on side A (a watchdog stop while it relocates).
+        inp.actual, inp.actual_arrival, inp.bridge_mode = (*a_rest, 0.0, 0.0), t + 10.0, "watchdog_stop"
+    t = _ticks(loop, 30, t)
+    x, y = sp.sent[-1]["p"][:2]
+    assert math.hypot(x - b_rest[0], y - b_rest[1]) < 0.05, (x, y)  # not dragged back to side A
+    assert loop.relocating
+    # The bridge has relocated: it counts it and re-seats the hand at B's resting centre.
+    with inp.lock:
+        inp.relocations = 1
+        inp.actual = (b_rest[0] + 0.2, b_rest[1], 0.0, 0.0)
+    t = _ticks(loop, 1, t)
+    assert not loop.relocating
+
+
+def test_avoidance_is_on_only_while_bridged_and_the_bridge_state_is_fresh():
+    loop, inp, _ = _loop()
+    t = _ticks(loop, 1, loop.model_t)
+    assert not loop.per.avoid  # no bridge state yet
+    with inp.lock:
+        inp.bridge_arrival, inp.s_p = t + PERIOD, 0.2
+    t = _ticks(loop, 1, t)
+    assert loop.per.avoid and loop.per.s_p == 0.2
+    t = _ticks(loop, 20, t)  # 0.17 s without a bridge state
+    assert not loop.per.avoid
+    unbridged, inp2, _ = _loop(bridged=False)
+    with inp2.lock:
+        inp2.bridge_arrival = unbridged.model_t + PERIOD
+    _ticks(unbridged, 1, unbridged.model_t)
+    assert not unbridged.per.avoid
