@@ -1,7 +1,9 @@
 """``papac tracker-bridge``: publish a tracker source's hand samples on the network.
 
 ``--source sim`` runs the simulated human (closing the loop through the network: it
-perceives ``task/state`` and the agent's ``hand/<id>/actual``), ``replay`` a recorded
+perceives ``task/state`` and the agent's ``hand/<id>/actual``; while the agent's motion
+bridge publishes ``bridge/<id>/state``, a robot arm moves that hand and the person avoids
+it), ``replay`` a recorded
 file at its original timing, ``osc`` OSC over UDP (``/papac/<actor>/hand x y z``).
 Samples go to ``tracker/<actor>/hand``; the bridge holds ``alive/tracker/<actor>`` for
 each actor it serves, which is how agents know a co-actor is there.
@@ -23,6 +25,7 @@ from papac_net.wire.session import add_zenoh_args
 
 POLL_PERIOD_S = 0.002  # 500 Hz: fine enough for 120 Hz output, light on a shared CPU
 AGENT_STALE_S = 0.25
+BRIDGE_STALE_S = 0.25  # the bridge publishes its state at 50 Hz
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
@@ -56,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     table, agent = args.table, c.validate_id(args.agent, "agent")
     world = World()
     agent_seen = -1e9
+    bridge_seen = -1e9
 
     def on_state(key: str, msg: Any) -> None:
         world.apply(msg)
@@ -69,9 +73,14 @@ def run(args: argparse.Namespace) -> int:
     def on_agent_alive(key: str, alive: bool) -> None:
         world.agent_present = alive
 
+    def on_bridge(key: str, msg: Any) -> None:
+        nonlocal bridge_seen
+        bridge_seen = time.monotonic()
+
     node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state, waits_for="the task's state")
     node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, agent), on_agent_hand)
     node.watch_liveliness(c.alive_key(table, "agent", agent), on_agent_alive)
+    node.subscribe(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, agent), on_bridge)
     pubs = {args.actor: node.outbox(c.Kind.TRACKER_HAND, c.tracker_hand_key(table, args.actor))}
     node.log.info("tracker bridge: source %s for actor %s", source.name, args.actor)
     if source.name == "osc":
@@ -88,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
             now = time.monotonic()
             if now - agent_seen > AGENT_STALE_S:
                 world.agent_hand = None  # stale: the human may not know where it is either
+            world.bridged = now - bridge_seen <= BRIDGE_STALE_S
             for s in source.poll(now, world):
                 out = pubs.get(s.actor)
                 if out is None:

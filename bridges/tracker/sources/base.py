@@ -33,6 +33,8 @@ class World(TaskView):
 
     agent_hand: tuple[float, float, float, float] | None = None  # x, y, vx, vy; None if unknown
     agent_present: bool = False
+    # A motion bridge moves the agent's hand (its state is fresh): a robot arm at the table.
+    bridged: bool = False
 
 
 class TrackerSource(Protocol):

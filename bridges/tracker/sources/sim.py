@@ -4,6 +4,11 @@ It runs :class:`papac_net.model.SimulatedHuman` in real time with the model's fi
 perceiving the task state and the agent's hand from the network (through the bridge's
 :class:`World`), and reports its hand at the tracker rate.  It stands where the task
 says (``sides``) and re-draws its rest and pass locations at every new trial.
+
+With a motion bridge in the loop (``World.bridged``: the agent's hand is a robot arm's)
+the person avoids that hand as people do a robot's: its own moving-obstacle term and
+clearance (``[human.avoid]``, papac_net/model/avoid.py and margin.py).  Without one (an
+avatar-free demo, ``papac sim``) it moves exactly as before.
 """
 
 from __future__ import annotations
@@ -55,6 +60,7 @@ class SimHumanSource:
             self._trial = world.trial
             self.hand.new_trial()
         fill_perception(self._per, self.actor, world, world.agent_hand, present=world.agent_present)
+        self._per.avoid = world.bridged  # s_p stays nan: a person keeps its own clearance
         # Catch the model up with the wall clock in fixed steps; never more than 0.1 s at
         # once, so a stalled process resumes instead of fast-forwarding a whole trial.
         steps = min(int((now - self._t) / self.dt), int(0.1 / self.dt))
