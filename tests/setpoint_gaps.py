@@ -111,6 +111,7 @@ class Observer:
         gaps, sent_gaps = np.diff(arr), np.diff(sent)
         worst = np.argsort(gaps)[::-1][:top]
         return {
+            "t0_monotonic": self.t0,  # at_s below counts from here (the task's path stamps share the clock)
             "setpoints": int(arr.size),
             "lost": int((np.diff(seq) - 1).clip(0).sum()),
             "arrival_gaps": gap_stats(gaps),

@@ -114,17 +114,19 @@ def test_predicted_obstacle_leads_by_the_time_to_get_there():
 
 def test_approach_cap():
     # Heading straight at a hand 0.5 m away, keep 0.2 m: 0.3 m of travel left.
-    assert approach_cap(0.0, 0.0, 0.0, 0.5, 0.0, 9.0, 9.0, 0.2, 0.25) == pytest.approx(0.3 / 0.25)
-    assert approach_cap(0.0, 0.0, 0.0, 0.2, 0.0, 9.0, 9.0, 0.2, 0.25) == 0.0
-    assert approach_cap(0.0, 0.0, math.pi, 0.5, 0.0, 9.0, 9.0, 0.2, 0.25) == math.inf  # heading away
+    assert approach_cap(0.0, 0.0, 0.0, 0.5, 0.0, (9.0, 9.0), 0.2, 0.25) == pytest.approx(0.3 / 0.25)
+    assert approach_cap(0.0, 0.0, 0.0, 0.2, 0.0, (9.0, 9.0), 0.2, 0.25) == 0.0
+    assert approach_cap(0.0, 0.0, math.pi, 0.5, 0.0, (9.0, 9.0), 0.2, 0.25) == math.inf  # heading away
     # A heading that passes 0.25 m off: only its closing speed is bounded.
     d = math.hypot(0.5, 0.25)
-    assert approach_cap(0.0, 0.0, 0.0, 0.5, 0.25, 9.0, 9.0, 0.2, 0.25) == pytest.approx((d - 0.2) / 0.25 / (0.5 / d))
+    assert approach_cap(0.0, 0.0, 0.0, 0.5, 0.25, (9.0, 9.0), 0.2, 0.25) == pytest.approx((d - 0.2) / 0.25 / (0.5 / d))
     # At the kept distance, heading mostly across: it may close in at the slide speed.
-    assert approach_cap(0.0, 0.0, 1.2, 0.2, 0.0, 9.0, 9.0, 0.2, 0.25, 0.05) == pytest.approx(0.05 / math.cos(1.2))
+    assert approach_cap(0.0, 0.0, 1.2, 0.2, 0.0, (9.0, 9.0), 0.2, 0.25, 0.05) == pytest.approx(0.05 / math.cos(1.2))
     # A goal next to the hand (a target by the co-actor's resting hand): the hand may go as
     # near as its goal is.
-    assert approach_cap(0.0, 0.0, 0.0, 0.5, 0.0, 0.4, 0.0, 0.2, 0.25) == pytest.approx(0.4 / 0.25)
+    assert approach_cap(0.0, 0.0, 0.0, 0.5, 0.0, (0.4, 0.0), 0.2, 0.25) == pytest.approx(0.4 / 0.25)
+    # Without a goal to go by (the simulated human) it waits at the kept distance.
+    assert approach_cap(0.0, 0.0, 0.0, 0.5, 0.0, None, 0.2, 0.25) == pytest.approx(0.3 / 0.25)
 
 
 def test_avoidance_off_is_eq_6_step_for_step():

@@ -1,5 +1,5 @@
-"""Scheduling priority by role: the agent and the tracker bridge run every thread (Zenoh's
-included) at ROLE_NICENESS; the task stays at the default."""
+"""Scheduling by role: the agent and the tracker bridge run every thread (Zenoh's
+included) round-robin real-time at ROLE_REALTIME; the task stays at the default."""
 
 import os
 from pathlib import Path
@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from netutil import wait_for
 
-from papac_net.nodes.node import ROLE_NICENESS, set_niceness
+from papac_net.nodes.node import ROLE_REALTIME, set_niceness
 
 
 def thread_niceness(pid: int) -> list[int]:
@@ -19,6 +19,18 @@ def thread_niceness(pid: int) -> list[int]:
         except OSError:
             continue  # a thread that has just ended
         out.append(int(fields[16]))  # field 19 counted from 1, with pid and comm cut off
+    return out
+
+
+def thread_scheduling(pid: int) -> set[tuple[int, int]]:
+    """(policy, real-time priority) of every thread of process ``pid``."""
+    out = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            tid = int(task.name)
+            out.add((os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority))
+        except (OSError, ValueError):
+            continue
     return out
 
 
@@ -55,8 +67,7 @@ def test_agent_and_tracker_threads_run_ahead_and_the_task_does_not(procs):
     agent = procs.start("agent", "agent")
     tracker = procs.start("tracker", "tracker-bridge", "--source", "sim")
     assert wait_for(lambda: "is here" in procs.log("agent") and "is here" in procs.log("tracker"), 20)
-    base = os.getpriority(os.PRIO_PROCESS, 0)
     for p, role in ((agent, "agent"), (tracker, "tracker")):
-        nice = thread_niceness(p.pid)
-        assert len(nice) > 3 and set(nice) == {ROLE_NICENESS[role]}, (role, nice)
-    assert set(thread_niceness(procs.procs["task"].pid)) == {base}
+        assert thread_scheduling(p.pid) == {(os.SCHED_RR, ROLE_REALTIME[role])}, role
+        assert len(thread_niceness(p.pid)) > 3  # Zenoh's threads are among them
+    assert thread_scheduling(procs.procs["task"].pid) == {(os.SCHED_OTHER, 0)}

@@ -388,7 +388,9 @@ class HandAgent:
             if v_star > cap:
                 v_star = cap
         if avoid:  # keep the separation: the bridge's S_p plus a margin, or my own clearance
-            cap = margin_cap(x, y, phi, per.co_x, per.co_y, gx, gy, d_keep, av.tau_m, av.slide)
+            # (PAPAc may go as near as its goal is; a person waits for the robot to make room.)
+            goal_xy = (gx, gy) if s_p == s_p else None
+            cap = margin_cap(x, y, phi, per.co_x, per.co_y, goal_xy, d_keep, av.tau_m, av.slide)
             if v_star > cap:
                 v_star = cap
         vdd = -sp.b_v * self.v_dot - sp.k_v * (self.v - v_star)

@@ -20,7 +20,9 @@ turned it to pass; there it may still close in at a small ``slide`` speed, so th
 hand whose heading is mostly across slides round instead of stalling.  S_p is the
 bridge's own figure (``bridge/<id>/state``), which already includes PAPAc's current
 speed: slowing shrinks it, and the cap settles where both agree.  A person does not
-know S_p: the simulated human keeps its own clearance.
+know S_p: the simulated human keeps its own clearance, and for a goal inside it (a disc
+just passed by the robot's hand, a target next to it) waits, closing in at ``slide``
+only, for the robot's hand to make room (PAPAc yields: ``avoid.make_room``).
 """
 
 from __future__ import annotations
@@ -31,17 +33,19 @@ _hypot, _cos, _sin, _sqrt = math.hypot, math.cos, math.sin, math.sqrt
 
 
 def approach_cap(
-    x: float, y: float, phi: float, ox: float, oy: float, gx: float, gy: float, d_keep: float, tau_m: float,
-    slide: float = 0.0,
+    x: float, y: float, phi: float, ox: float, oy: float, goal: tuple[float, float] | None, d_keep: float,
+    tau_m: float, slide: float = 0.0,
 ) -> float:  # fmt: skip
     """Largest speed (m/s) for a hand at (x, y) m heading ``phi`` (rad) toward the obstacle
     at (ox, oy) m: its speed toward the obstacle at most (distance - ``d_keep``) / ``tau_m``
     (m, s), and, while the heading would take it nearer than ``d_keep``, the travel left
     before it gets there over ``tau_m``.
 
-    inf when heading away.  A goal at (gx, gy) m nearer the obstacle than ``d_keep`` (a target next to the
-    co-actor's resting hand) lowers ``d_keep`` to the goal's distance: the task needs the
-    hand there, and the bridge's own slowed band takes over.
+    inf when heading away.  A ``goal`` (x, y) m nearer the obstacle than ``d_keep`` (a
+    target next to the co-actor's resting hand) lowers ``d_keep`` to the goal's distance:
+    the task needs the hand there, and the bridge's own slowed band takes over.  None:
+    the hand waits at ``d_keep`` (closing in at ``slide`` only) for the other hand to make
+    room.
 
     At or inside ``d_keep`` the hand may still close in at ``slide`` (m/s): heading
     mostly across (eq 6 turning it round the obstacle) it slides round instead of
@@ -54,9 +58,10 @@ def approach_cap(
     along = lx * _cos(phi) + ly * _sin(phi)  # m: distance to the point of closest approach
     if along <= 0.0:
         return math.inf
-    d_goal = _hypot(gx - ox, gy - oy)
-    if d_goal < d_keep:
-        d_keep = d_goal
+    if goal is not None:
+        d_goal = _hypot(goal[0] - ox, goal[1] - oy)
+        if d_goal < d_keep:
+            d_keep = d_goal
     toward = along / d  # cosine of the heading off the obstacle's direction
     # Closing in: at most (d - d_keep) / tau_m toward it (S_p grows with that speed).
     room = d - d_keep

@@ -149,9 +149,9 @@ class AvoidParams:
         "speed toward the co-actor's hand allowed at and inside the kept distance",
     )
     make_room: float = param(
-        0.25,
+        0.35,
         "m",
-        "ours: yield first; a resting hand moves out of the way of a hand closing in (as make_room)",
+        "ours: yield first; beyond the other hand's clearance, so it never has to wait for room",
         "[0, 1]",
         "while resting, keep the rest goal at least this far from the co-actor's hand",
     )

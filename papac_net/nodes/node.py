@@ -31,13 +31,23 @@ def setup_logging(verbose: bool = False) -> None:
 #: How often a node waiting for something says so (s).
 WAIT_LOG_S = 5.0
 
-#: Niceness per role (-20..19, lower runs first).  The links of the control loop run
-#: ahead of everything else on the machine: the agent's setpoints (the motion bridge
-#: brakes when they are 0.1 s apart), the tracker's samples (the bridge's separation
-#: monitoring assumes the worst of a hand it has not seen for 0.1 s) and the bridge's
-#: own input threads.  On a shared 2-core machine a nice-0 agent missed its period by
-#: 0.1-0.7 s under load (docs/fidelity.md).  Roles not named keep the default 0.
+#: Scheduling per role.  The links of the control loop run ahead of everything else on
+#: the machine: the agent's setpoints (the motion bridge brakes when they are 0.1 s
+#: apart), the tracker's samples (the bridge's separation monitoring assumes the worst of
+#: a hand it has not seen for 0.1 s) and the bridge's input threads.  Every thread of
+#: those nodes, Zenoh's included, runs round-robin real-time at ROLE_REALTIME (below the
+#: motion bridge's own loop, SCHED_FIFO 50), else at ROLE_NICENESS; others keep the
+#: default.  Measured on a shared 2-core machine (docs/fidelity.md): at nice 0 the
+#: agent's setpoints came up to 0.7 s apart under load, at nice -10 still up to 0.2 s.
+ROLE_REALTIME = {"agent": 10, "tracker": 10, "bridge": 10}
 ROLE_NICENESS = {"agent": -10, "tracker": -10, "bridge": -10}
+
+
+def _threads() -> list[int]:
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
 
 
 def set_niceness(nice: int) -> bool:
@@ -46,11 +56,7 @@ def set_niceness(nice: int) -> bool:
     On Linux niceness is per thread and a new thread inherits its creator's, so this
     covers the threads Zenoh has started and the ones it starts later.  A negative
     value needs CAP_SYS_NICE: without it nothing changes (False)."""
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        tids = [0]
-    for tid in tids:
+    for tid in _threads():
         try:
             os.setpriority(os.PRIO_PROCESS, tid, nice)
         except ProcessLookupError:
@@ -58,6 +64,35 @@ def set_niceness(nice: int) -> bool:
         except OSError:  # PermissionError: no CAP_SYS_NICE
             return False
     return True
+
+
+def set_realtime(priority: int) -> bool:
+    """Run every thread of this process SCHED_RR at ``priority`` (1-99); True if it could.
+
+    Per thread and inherited like niceness.  The kernel's real-time throttling (5% of
+    every second left to the others by default) bounds what a runaway thread can take.
+    Needs CAP_SYS_NICE: without it nothing changes (False)."""
+    if not hasattr(os, "sched_setscheduler"):
+        return False
+    for tid in _threads():
+        try:
+            os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(priority))
+        except ProcessLookupError:
+            continue
+        except OSError:
+            return False
+    return True
+
+
+def raise_priority(role: str) -> str | None:
+    """Apply the role's scheduling (:data:`ROLE_REALTIME`, else :data:`ROLE_NICENESS`) to
+    every thread; returns what was applied ("rr 10", "nice -10"), None if nothing."""
+    rt, nice = ROLE_REALTIME.get(role), ROLE_NICENESS.get(role)
+    if rt is not None and set_realtime(rt):
+        return f"rr {rt}"
+    if nice is not None and set_niceness(nice):
+        return f"nice {nice}"
+    return None
 
 
 class Node:
@@ -74,14 +109,14 @@ class Node:
         :meth:`hold_token` (a web page's player is at the table only while it plays)."""
         self.table, self.role, self.id = args.table, role, c.validate_id(id, "id")
         self.log = logging.getLogger(f"papac.{role}")
-        nice = ROLE_NICENESS.get(role)
         # Before the session (its threads inherit it) and after (threads it started from
         # threads that did not have it yet).
-        if nice is not None and not set_niceness(nice):
-            self.log.info("running at the default priority (niceness %d needs CAP_SYS_NICE)", nice)
+        wanted = role in ROLE_REALTIME or role in ROLE_NICENESS
+        if wanted and raise_priority(role) is None:
+            self.log.info("running at the default priority (a higher one needs CAP_SYS_NICE)")
         self.session = session_from_args(args)
-        if nice is not None:
-            set_niceness(nice)
+        if wanted:
+            raise_priority(role)
         self.inbox = Inbox(logger=self.log)
         self.started = time.monotonic()
         self.stopping = threading.Event()
