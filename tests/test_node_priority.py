@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from netutil import wait_for
 
-from papac_net.nodes.node import ROLE_REALTIME, set_niceness
+from papac_net.nodes.node import LOOP_ABOVE, ROLE_REALTIME, set_niceness
 
 
 def thread_niceness(pid: int) -> list[int]:
@@ -22,13 +22,13 @@ def thread_niceness(pid: int) -> list[int]:
     return out
 
 
-def thread_scheduling(pid: int) -> set[tuple[int, int]]:
-    """(policy, real-time priority) of every thread of process ``pid``."""
-    out = set()
+def thread_scheduling(pid: int) -> dict[int, tuple[int, int]]:
+    """(policy, real-time priority) of every thread of process ``pid``, by thread id."""
+    out = {}
     for task in Path(f"/proc/{pid}/task").iterdir():
         try:
             tid = int(task.name)
-            out.add((os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority))
+            out[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
         except (OSError, ValueError):
             continue
     return out
@@ -68,6 +68,9 @@ def test_agent_and_tracker_threads_run_ahead_and_the_task_does_not(procs):
     tracker = procs.start("tracker", "tracker-bridge", "--source", "sim")
     assert wait_for(lambda: "is here" in procs.log("agent") and "is here" in procs.log("tracker"), 20)
     for p, role in ((agent, "agent"), (tracker, "tracker")):
-        assert thread_scheduling(p.pid) == {(os.SCHED_RR, ROLE_REALTIME[role])}, role
-        assert len(thread_niceness(p.pid)) > 3  # Zenoh's threads are among them
-    assert thread_scheduling(procs.procs["task"].pid) == {(os.SCHED_OTHER, 0)}
+        sched = thread_scheduling(p.pid)
+        rr = ROLE_REALTIME[role]
+        # The node's loop (the main thread, tid = pid) above Zenoh's threads, all real-time.
+        assert sched.pop(p.pid) == (os.SCHED_RR, rr + LOOP_ABOVE), role
+        assert len(sched) > 3 and set(sched.values()) == {(os.SCHED_RR, rr)}, (role, sched)
+    assert set(thread_scheduling(procs.procs["task"].pid).values()) == {(os.SCHED_OTHER, 0)}

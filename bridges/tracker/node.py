@@ -91,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
             args.actor,
         )
     reported: Counter[str] = Counter()
+    node.raise_loop_priority()  # the samples' clock runs ahead of the callbacks
     next_t = time.monotonic()
     try:
         while not node.stopping.is_set():

@@ -369,6 +369,7 @@ def run(args: argparse.Namespace) -> int:
     # Zenoh's callback thread must win the GIL from the loop thread at once, not after
     # Python's default 5 ms switch interval.
     sys.setswitchinterval(0.0002)
+    node.raise_loop_priority()  # the setpoints' clock runs ahead of the callbacks
     next_tick = time.monotonic()
     try:
         while not node.stopping.is_set():

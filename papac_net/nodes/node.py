@@ -5,6 +5,7 @@ SIGINT/SIGTERM."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import signal
@@ -40,6 +41,11 @@ WAIT_LOG_S = 5.0
 #: default.  Measured on a shared 2-core machine (docs/fidelity.md): at nice 0 the
 #: agent's setpoints came up to 0.7 s apart under load, at nice -10 still up to 0.2 s.
 ROLE_REALTIME = {"agent": 10, "tracker": 10, "bridge": 10}
+#: A node's loop thread runs this much above its other threads (Node.raise_loop_priority):
+#: between equal real-time priorities nothing preempts, so a loop woken while one of
+#: Zenoh's callback threads runs (or holds the GIL) waited up to a round-robin slice
+#: (100 ms): setpoints 124 ms apart at RR 10 throughout.
+LOOP_ABOVE = 2
 ROLE_NICENESS = {"agent": -10, "tracker": -10, "bridge": -10}
 
 
@@ -115,8 +121,7 @@ class Node:
         if wanted and raise_priority(role) is None:
             self.log.info("running at the default priority (a higher one needs CAP_SYS_NICE)")
         self.session = session_from_args(args)
-        if wanted:
-            raise_priority(role)
+        self._realtime = wanted and raise_priority(role) == f"rr {ROLE_REALTIME.get(role)}"
         self.inbox = Inbox(logger=self.log)
         self.started = time.monotonic()
         self.stopping = threading.Event()
@@ -133,6 +138,14 @@ class Node:
         self.log.info("%s %s on table %s: up", role, self.id, self.table)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._on_signal)
+
+    def raise_loop_priority(self) -> None:
+        """Run the calling thread (the node's loop) :data:`LOOP_ABOVE` above the node's
+        other threads, if they run real-time.  Call it once everything is declared and
+        just before the loop: threads started by this one from then on inherit it."""
+        if self._realtime:
+            with contextlib.suppress(OSError):  # (pid 0: this thread only)
+                os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(ROLE_REALTIME[self.role] + LOOP_ABOVE))
 
     def _on_signal(self, signum: int, frame: Any) -> None:
         self.stopping.set()
