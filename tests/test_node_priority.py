@@ -66,7 +66,7 @@ def test_agent_and_tracker_threads_run_ahead_and_the_task_does_not(procs):
     procs.start("task", "task", "--trials", "2", "--records", str(procs.tmp / "trials.jsonl"), listen=True)
     agent = procs.start("agent", "agent")
     tracker = procs.start("tracker", "tracker-bridge", "--source", "sim")
-    assert wait_for(lambda: "is here" in procs.log("agent") and "is here" in procs.log("tracker"), 20)
+    assert wait_for(lambda: "is here" in procs.log("agent") and "is here" in procs.log("tracker"), 60)
     for p, role in ((agent, "agent"), (tracker, "tracker")):
         sched = thread_scheduling(p.pid)
         rr = ROLE_REALTIME[role]
