@@ -1,7 +1,7 @@
 """Child-process supervision for ``papac demo``, ``papac play`` and the benches.
 
 :class:`Child` is one ``papac`` node process with its own log file.  :class:`Supervisor`
-starts a list of them, turns SIGINT and SIGTERM into a clean stop, polls five times a
+starts a list of them, turns SIGINT, SIGTERM and SIGHUP into a clean stop, polls five times a
 second for the end of the run (the session child exiting 0), a dead child (reported
 with the last lines of its log, and restarted if asked), a timeout, and stops every
 child in reverse order (a recorder last, so it hears everything said) when the run
@@ -100,7 +100,7 @@ class Child:
 
 @dataclass
 class Outcome:
-    """How a supervised run ended: ``interrupted`` by SIGINT/SIGTERM, ``failed`` naming
+    """How a supervised run ended: ``interrupted`` by SIGINT/SIGTERM/SIGHUP, ``failed`` naming
     the child that died for good (or ``"timeout"``), None when the session child
     finished; ``elapsed_s`` since the children were started."""
 
@@ -111,7 +111,7 @@ class Outcome:
 
 class Supervisor:
     """Runs ``children`` as a context manager: ``with Supervisor(...) as sup:`` starts
-    them (and catches SIGINT/SIGTERM), leaving the block stops them and puts the signal
+    them (and catches SIGINT, SIGTERM and SIGHUP: a closed terminal), leaving the block stops them and puts the signal
     handlers back.
 
     ``prog``: the name in messages ("papac demo").  ``session``: the child whose exit 0
@@ -152,7 +152,7 @@ class Supervisor:
         self.interrupted = True
 
     def __enter__(self) -> Supervisor:
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             self._old[sig] = signal.signal(sig, self._on_signal)
         try:
             self.started = time.monotonic()

@@ -9,6 +9,8 @@ import sys
 import threading
 import time
 
+import pytest
+
 from papac_net.supervisor import Child, Supervisor
 
 # On SIGTERM a child appends its name to the file named in argv[2], then exits.
@@ -69,12 +71,14 @@ def test_timeout(tmp_path, capsys):
     assert "t: timed out after" in capsys.readouterr().err
 
 
-def test_sigterm_to_the_supervisor_stops_the_run_and_handlers_are_put_back(tmp_path):
-    before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_or_sighup_to_the_supervisor_stops_the_run_and_handlers_are_put_back(tmp_path, sig):
+    handled = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+    before = [signal.getsignal(s) for s in handled]
     kids = [_sleeper(tmp_path, "task"), _sleeper(tmp_path, "agent")]
-    threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGTERM)).start()
+    threading.Timer(1.0, os.kill, (os.getpid(), sig)).start()
     with Supervisor("t", kids) as sup:
         out = sup.run()
     assert out.interrupted and out.failed is None
     assert all(ch.poll() is not None for ch in kids)
-    assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before
+    assert [signal.getsignal(s) for s in handled] == before
