@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import datetime as dt
 import ipaddress
 import json
@@ -27,6 +28,11 @@ def _issue(out: Path, nodes=NODES, hosts=(), **kw) -> list[Path]:
 
 def _cert(path: Path) -> x509.Certificate:
     return x509.load_pem_x509_certificate(path.read_bytes())
+
+
+def _json5(path: Path) -> dict:
+    """A generated config: JSON after its ``//`` header."""
+    return json.loads("".join(ln for ln in path.read_text().splitlines(keepends=True) if not ln.startswith("//")))
 
 
 def _mode(path: Path) -> int:
@@ -66,13 +72,16 @@ def test_common_names_chain_and_expiry(tmp_path: Path) -> None:
     now = dt.datetime.now(dt.UTC)
     for node in NODES:
         cert = _cert(out / f"{node.cn}.pem")
-        assert cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)[0].value == node.cn
+        assert cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)[0].value == f"{node.cn}.1"
         assert cert.issuer == ca.subject
         cert.verify_directly_issued_by(ca)
         # The full chain, as a TLS server checks a client's certificate.
         verified = xv.PolicyBuilder().store(store).build_client_verifier().verify(cert, [])
         assert verified.chain[-1] == ca
-        assert ExtendedKeyUsageOID.CLIENT_AUTH in cert.extensions.get_extension_for_class(x509.ExtendedKeyUsage).value
+        # A client certificate only: a node's certificate cannot pass for the router's.
+        assert list(cert.extensions.get_extension_for_class(x509.ExtendedKeyUsage).value) == [
+            ExtendedKeyUsageOID.CLIENT_AUTH
+        ]
         assert abs(cert.not_valid_after_utc - (now + dt.timedelta(days=30))) < dt.timedelta(minutes=1)
         assert cert.not_valid_before_utc <= now
         assert not cert.extensions.get_extension_for_class(x509.BasicConstraints).value.ca
@@ -94,16 +103,20 @@ def test_router_certificate_names_its_hosts(tmp_path: Path) -> None:
         ipaddress.ip_address("127.0.0.1"),
         ipaddress.ip_address("10.1.2.3"),
     }
-    assert {"localhost", "arm-host.lab", "router-main"} <= set(san.get_values_for_type(x509.DNSName))
+    assert {"localhost", "arm-host.lab", "router-main.1"} <= set(san.get_values_for_type(x509.DNSName))
+    # A server certificate only: the router's key cannot pass for a node's.
+    assert list(cert.extensions.get_extension_for_class(x509.ExtendedKeyUsage).value) == [
+        ExtendedKeyUsageOID.SERVER_AUTH
+    ]
     store = xv.Store([_cert(out / "ca.pem")])
     for name in (xv.IPAddress(ipaddress.ip_address("127.0.0.1")), xv.DNSName("localhost"), xv.DNSName("arm-host.lab")):
         xv.PolicyBuilder().store(store).build_server_verifier(name).verify(cert, [])
     with pytest.raises(xv.VerificationError):
         xv.PolicyBuilder().store(store).build_server_verifier(xv.DNSName("elsewhere.lab")).verify(cert, [])
     # Nodes dial the first --router-host; the router listens there and on loopback.
-    agent = json.loads((out / "agent-papac.json5").read_text().split("\n", 3)[3])
+    agent = _json5(out / "agent-papac.json5")
     assert agent["connect"]["endpoints"] == ["tls/10.1.2.3:17447"]
-    router = json.loads((out / "router-main.json5").read_text().split("\n", 2)[2])
+    router = _json5(out / "router-main.json5")
     assert router["listen"]["endpoints"] == ["tls/127.0.0.1:17447", "tls/10.1.2.3:17447", "tls/arm-host.lab:17447"]
 
 
@@ -119,7 +132,7 @@ def test_renewing_one_node_keeps_the_ca_and_everyone_in_the_router_config(tmp_pa
     new = _cert(out / "tracker-B.pem")
     assert new.serial_number != old.serial_number
     new.verify_directly_issued_by(_cert(out / "ca.pem"))
-    router = json.loads((out / "router-main.json5").read_text().split("\n", 2)[2])
+    router = _json5(out / "router-main.json5")
     names = {s["id"] for s in router["access_control"]["subjects"]}
     assert names == {n.cn for n in NODES} | {"bridge-papac"}
     manifest = json.loads((out / "nodes.json").read_text())
@@ -170,6 +183,9 @@ def test_command_line_writes_the_default_set(tmp_path: Path) -> None:
         ("none", ["--node", "tracker:a/b"], ["--node", "[A-Za-z0-9_-]"]),
         ("none", ["--table", "a*b"], ["--table"]),
         ("none", ["--router-host", "tcp/1.2.3.4"], ["--router-host"]),
+        ("none", ["--router-host", "0.0.0.0"], ["--router-host", "unspecified"]),
+        ("none", ["--router-host", "::"], ["--router-host", "unspecified"]),
+        ("none", ["--router-host", "224.0.0.224"], ["--router-host", "multicast"]),
         ("none", ["--port", "0"], ["--port", "1..65535"]),
         ("none", ["--node", "router:a", "--node", "router:b"], ["--node", "one router"]),
     ],
@@ -197,3 +213,62 @@ def test_missing_ca_key_is_named(tmp_path: Path) -> None:
     r = _papac("--out", str(out), "--node", "tracker:C")
     assert r.returncode == 2 and r.stderr.count("\n") == 1
     assert "ca.key: no such file" in r.stderr and "--new-ca" in r.stderr
+
+
+def test_renewal_is_a_new_generation_and_only_it_has_rights(tmp_path: Path) -> None:
+    out = tmp_path / "certs"
+    _issue(out)
+    _issue(out, nodes=[NodeId("tracker", "B")])
+    _issue(out, nodes=[NodeId("tracker", "B")])
+    cn = _cert(out / "tracker-B.pem").subject.get_attributes_for_oid(NameOID.COMMON_NAME)[0].value
+    assert cn == "tracker-B.3"
+    gens = json.loads((out / "nodes.json").read_text())["generations"]
+    assert gens["tracker:B"] == 3 and gens["agent:papac"] == 1
+    router = _json5(out / "router-main.json5")
+    names = {s["id"]: s["cert_common_names"] for s in router["access_control"]["subjects"]}
+    assert names["tracker-B"] == ["tracker-B.3"] and names["agent-papac"] == ["agent-papac.1"]
+
+
+def test_a_folder_made_before_generations_keeps_its_certificates_rights(tmp_path: Path) -> None:
+    out = tmp_path / "certs"
+    _issue(out)
+    manifest = json.loads((out / "nodes.json").read_text())
+    del manifest["generations"]  # as papac certs wrote it before counting generations
+    (out / "nodes.json").write_text(json.dumps(manifest))
+    _issue(out, nodes=[NodeId("tracker", "B")])
+    router = _json5(out / "router-main.json5")
+    names = {s["id"]: s["cert_common_names"] for s in router["access_control"]["subjects"]}
+    assert names["tracker-B"] == ["tracker-B.1"] and names["agent-papac"] == ["agent-papac"]
+
+
+def test_a_second_router_name_is_refused_and_changes_nothing(tmp_path: Path) -> None:
+    out = tmp_path / "c"
+    assert _papac("--out", str(out)).returncode == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    r = _papac("--out", str(out), "--node", "router:second")
+    assert r.returncode == 2 and len(_error_lines(r.stderr)) == 1, r.stderr
+    assert "--node" in r.stderr and "router:main" in r.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+
+
+def test_a_new_port_or_router_host_rewrites_every_nodes_config(tmp_path: Path) -> None:
+    out = tmp_path / "certs"
+    _issue(out)
+    keys = {n.cn: (out / f"{n.cn}.key").read_bytes() for n in NODES}
+    certs_cli.issue_all(out, [NodeId("viewer", "web")], "t1", 17999, ["10.9.8.7"])
+    for node in NODES:
+        cfg = _json5(out / f"{node.cn}.json5")
+        assert cfg["connect"]["endpoints"] == ["tls/10.9.8.7:17999"], node
+    router = _json5(out / "router-main.json5")
+    assert router["listen"]["endpoints"] == ["tls/127.0.0.1:17999", "tls/10.9.8.7:17999"]
+    # Only the node named was re-keyed (and the router, whose certificate names its hosts).
+    assert {n.cn for n in NODES if (out / f"{n.cn}.key").read_bytes() != keys[n.cn]} == {"viewer-web"}
+    san = _cert(out / "router-main.pem").extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    assert ipaddress.ip_address("10.9.8.7") in san.get_values_for_type(x509.IPAddress)
+
+
+@pytest.mark.parametrize("host", ["0.0.0.0", "::", "224.0.0.224", "ff02::1"])
+def test_router_host_is_an_address_of_one_host(host: str) -> None:
+    with pytest.raises(argparse.ArgumentTypeError):
+        certs_cli._host(host)
+    assert certs_cli._host("192.0.2.10") == "192.0.2.10" and certs_cli._host("::1") == "::1"

@@ -5,7 +5,8 @@ its liveliness tokens and query the layout.  What a node may *write* is
 :data:`papac_net.wire.contract.PUBLISHERS`, each key for itself only: a tracker its own
 ``tracker/<id>/hand``, an agent its setpoint and state, and so on, plus every node its
 own ``status`` and ``alive`` token.  Subjects are matched by the common name of the
-node's certificate (``<role>-<id>``), so a certificate is one node.
+node's current certificate (``<role>-<id>.<generation>``, exactly), so a certificate is
+one node, and a node's earlier certificates have no rights at all, not even to read.
 
 Zenoh filters each message type on its own, in each direction (``ingress``: from the
 subject into the router; ``egress``: from the router to the subject), and says nothing
@@ -21,7 +22,7 @@ tokens it holds, and they pass without it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from papac_net.secure.certs import NodeId
@@ -62,9 +63,13 @@ def publish_keys(node: NodeId, table: str, nodes: Sequence[NodeId]) -> dict[c.Ki
     return out
 
 
-def access_control(table: str, nodes: Sequence[NodeId]) -> dict[str, Any]:
+def access_control(
+    table: str, nodes: Sequence[NodeId], generations: Mapping[NodeId, int] | None = None
+) -> dict[str, Any]:
     """Zenoh's ``access_control`` section for ``table`` and these nodes (routers are
-    left out: the router is the one enforcing it)."""
+    left out: the router is the one enforcing it).  ``generations``: each node's current
+    certificate (:meth:`NodeId.cert_cn`; missing: 0), the only one given rights."""
+    gens = generations or {}
     c.validate_id(table, "table")
     members = [n for n in nodes if n.role != "router"]
     everything = c.table_keys(table)
@@ -103,7 +108,7 @@ def access_control(table: str, nodes: Sequence[NodeId]) -> dict[str, Any]:
     policies: list[dict[str, Any]] = [
         {"id": "read", "rules": [r["id"] for r in rules], "subjects": [n.cn for n in members]}
     ]
-    subjects = [{"id": n.cn, "cert_common_names": [n.cn]} for n in members]
+    subjects = [{"id": n.cn, "cert_common_names": [n.cert_cn(gens.get(n, 0))]} for n in members]
     for node in members:
         keys = publish_keys(node, table, members)
         own: list[dict[str, Any]] = []

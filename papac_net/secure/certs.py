@@ -40,8 +40,11 @@ class CertError(Exception):
 class NodeId:
     """One node of a table: its role (:data:`CERT_ROLES`) and its wire id.
 
-    The certificate's common name is ``<role>-<id>`` (``agent-papac``, ``tracker-human``),
-    which is what the router's access control matches (``cert_common_names``)."""
+    Its files are named ``<role>-<id>`` (:attr:`cn`: ``agent-papac``, ``tracker-human``);
+    its certificate's common name adds the certificate's generation
+    (:meth:`cert_cn`: ``tracker-human.3``), which is what the router's access control
+    matches (``cert_common_names``, an exact match), so a renewed certificate shuts the
+    one before it out once the router runs the rewritten access control."""
 
     role: str
     id: str
@@ -56,7 +59,14 @@ class NodeId:
 
     @property
     def cn(self) -> str:
+        """``<role>-<id>``: the name of the node's files and of its access control subject."""
         return f"{self.role}-{self.id}"
+
+    def cert_cn(self, generation: int) -> str:
+        """The common name of the node's ``generation``-th certificate: ``<role>-<id>.<n>``
+        (``.`` is never in a role or an id, so no two nodes' names can meet); generation 0
+        is a certificate made before generations were counted, named :attr:`cn` alone."""
+        return f"{self.cn}.{generation}" if generation else self.cn
 
     @classmethod
     def parse(cls, text: str) -> NodeId:
@@ -134,14 +144,16 @@ def issue(
 ) -> tuple[ec.EllipticCurvePrivateKey, x509.Certificate]:
     """An end-entity certificate for ``cn`` signed by the CA.
 
-    ``server``: the router's, usable as TLS server (its ``hosts`` are the names and
-    addresses clients connect to, checked by them) and client; otherwise a client
-    certificate.  Every certificate carries its CN as a DNS name too, because some TLS
-    stacks refuse an end-entity certificate without a subjectAltName."""
+    ``server``: the router's, a TLS server certificate only (extended key usage
+    serverAuth: a node refuses a router presenting a node's certificate, and the router
+    refuses a client presenting its own); otherwise a TLS client certificate only
+    (clientAuth).  ``hosts``: the names and addresses clients connect to (the router's),
+    checked by them.  Every certificate carries its CN as a DNS name too, because some
+    TLS stacks refuse an end-entity certificate without a subjectAltName."""
     key = _key()
     now = _now()
-    names = _san([cn, *(hosts or [])]) if server else _san([cn])
-    usages = [ExtendedKeyUsageOID.CLIENT_AUTH] + ([ExtendedKeyUsageOID.SERVER_AUTH] if server else [])
+    names = _san([cn, *(hosts or [])])
+    usages = [ExtendedKeyUsageOID.SERVER_AUTH if server else ExtendedKeyUsageOID.CLIENT_AUTH]
     cert = (
         x509.CertificateBuilder()
         .subject_name(_name(cn))

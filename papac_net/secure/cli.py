@@ -4,14 +4,16 @@ Writes into ``--out``: ``ca.pem`` (the CA's certificate, every node needs it),
 ``ca-private/ca.key`` (the CA's key: keep it off the nodes, offline if you can),
 ``<role>-<id>.pem``, ``.key`` and ``.json5`` per node, ``router-<id>.*`` likewise with
 the router's config (mutual TLS required, access control generated from the wire
-contract for ``--table``), and ``nodes.json`` (what was issued, so a later run that adds
-or renews one node keeps the router's access control for all of them).  Run it again on
+contract for ``--table``), and ``nodes.json`` (what was issued and each node's certificate
+generation, so a later run that adds or renews one node keeps the router's access control
+for all of them, giving rights to each node's newest certificate only).  Run it again on
 the same folder to issue more or renewed certificates from the same CA (docs/deploy.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import json
 import os
 import sys
@@ -63,6 +65,15 @@ def _table(text: str) -> str:
 def _host(text: str) -> str:
     if not text or any(ch in text for ch in "/ ?#[]") or text.count(":") == 1:
         raise argparse.ArgumentTypeError(f"must be a host name or an IP address, got {text!r}")
+    try:
+        ip = ipaddress.ip_address(text)
+    except ValueError:
+        return text
+    # The router listens on every --router-host: never on every interface, and a
+    # certificate for a multicast group names no host a node could dial.
+    if ip.is_unspecified or ip.is_multicast:
+        what = "unspecified (every interface)" if ip.is_unspecified else "multicast"
+        raise argparse.ArgumentTypeError(f"{text!r} is a {what} address: give the address of the router's host")
     return text
 
 
@@ -149,6 +160,8 @@ def _read_manifest(out: Path) -> dict:
     try:
         data = json.loads(path.read_text())
         data["nodes"] = [NodeId.parse(n) for n in data.get("nodes", [])]
+        # Folders made before generations were counted: every certificate is generation 0.
+        data["generations"] = {NodeId.parse(n): int(g) for n, g in data.get("generations", {}).items()}
         return data
     except (ValueError, TypeError, AttributeError, CertError) as e:
         raise CertError(f"{path}: not a papac certs manifest: {e}") from None
@@ -164,9 +177,21 @@ def issue_all(
     new_ca: bool = False,
     keep_old_ca: bool = False,
 ) -> list[Path]:
-    """Issue ``nodes`` (a router among them or not) into ``out``; rewrite the router's
-    config for every node issued so far.  Returns the files written."""
+    """Issue ``nodes`` (a router among them or not) into ``out``, each one generation
+    past its last certificate; rewrite the router's config for every node issued so far
+    (only their current certificates have rights) and every node's config (they hold no
+    secrets, and name the router's port and host).  Returns the files written or changed."""
     private_dir(out)
+    manifest = _read_manifest(out)
+    known_router = next((n for n in manifest.get("nodes", []) if n.role == "router"), None)
+    routers = list(dict.fromkeys(n for n in nodes if n.role == "router"))
+    if len(routers) > 1:
+        raise CertError(f"--node: one router per folder, got {', '.join(n.cn for n in routers)}")
+    if routers and known_router is not None and routers[0] != known_router:
+        raise CertError(
+            f"--node: {out}'s router is {known_router.role}:{known_router.id}, not "
+            f"{routers[0].role}:{routers[0].id} (one router per folder)"
+        )
     written: list[Path] = []
     old_ca = out / "ca-old.pem"
     if new_ca or not (out / CA_CERT).is_file():
@@ -185,24 +210,22 @@ def issue_all(
     write_public(out / CA_CERT, bundle)
     written.append(out / CA_CERT)
 
-    manifest = _read_manifest(out)
-    routers = [n for n in nodes if n.role == "router"] or [n for n in manifest.get("nodes", []) if n.role == "router"]
-    if len(routers) > 1:
-        raise CertError(f"--node: one router per folder, got {', '.join(n.cn for n in routers)}")
-    router = routers[0] if routers else ROUTER
+    router = routers[0] if routers else known_router or ROUTER
     if router not in nodes and (
         new_ca or not (out / f"{router.cn}.pem").is_file() or router_hosts != manifest.get("router_hosts", [])
     ):
         nodes = [*nodes, router]  # the router's certificate must come from the CA and name its hosts
     everyone = list(dict.fromkeys([*manifest.get("nodes", []), *nodes]))
+    generations: dict[NodeId, int] = dict(manifest.get("generations", {}))
     hosts = router_hosts or ["127.0.0.1"]
     connect = [configs.tls_endpoint(hosts[0], port)]
     for node in nodes:
         server = node.role == "router"
+        generations[node] = generations.get(node, 0) + 1
         key, cert = issue(
             ca_key,
             ca_cert,
-            node.cn,
+            node.cert_cn(generations[node]),
             hosts=["127.0.0.1", "localhost", *router_hosts] if server else None,
             server=server,
             days=days,
@@ -210,23 +233,27 @@ def issue_all(
         write_private(out / f"{node.cn}.key", key_pem(key))
         write_public(out / f"{node.cn}.pem", cert_pem(cert))
         written += [out / f"{node.cn}.key", out / f"{node.cn}.pem"]
-        if not server:
-            cfg = out / f"{node.cn}.json5"
-            configs.write(
-                cfg,
-                configs.client_config(node, connect),
-                f"papac-net: {node.role} {node.id} on table {table}, a client of the router at {connect[0]}.\n"
-                f"Generated by papac certs; certificate paths are relative to this file.\n"
-                f"Run: papac <command> --zenoh-config {cfg.name} ...",
-            )
+    for node in everyone:
+        if node.role == "router":
+            continue
+        cfg = out / f"{node.cn}.json5"
+        changed = configs.write(
+            cfg,
+            configs.client_config(node, connect),
+            f"papac-net: {node.role} {node.id} on table {table}, a client of the router at {connect[0]}.\n"
+            f"Generated by papac certs; certificate paths are relative to this file.\n"
+            f"Run: papac <command> --zenoh-config {cfg.name} ...",
+        )
+        if changed or node in nodes:
             written.append(cfg)
     listen = list(dict.fromkeys(configs.tls_endpoint(h, port) for h in ["127.0.0.1", *router_hosts]))
     router_cfg = out / f"{router.cn}.json5"
     configs.write(
         router_cfg,
-        configs.router_config(router, listen, acl.access_control(table, everyone)),
+        configs.router_config(router, listen, acl.access_control(table, everyone, generations)),
         f"papac-net: the router of table {table}: mutual TLS required, default deny,\n"
-        f"each node may publish only its own keys (generated from the wire contract by papac certs).",
+        f"each node may publish only its own keys (generated from the wire contract by papac certs).\n"
+        f"The router reads this at start-up only: restart it after papac certs rewrites it.",
     )
     written.append(router_cfg)
     write_public(
@@ -238,6 +265,7 @@ def issue_all(
                     "port": port,
                     "router_hosts": router_hosts,
                     "nodes": [f"{n.role}:{n.id}" for n in everyone],
+                    "generations": {f"{n.role}:{n.id}": generations[n] for n in everyone if n in generations},
                 },
                 indent=2,
             )
@@ -285,7 +313,9 @@ def examples() -> dict[str, str]:
     agent = NodeId("agent", "papac")
     return {
         f"{ROUTER.cn}.json5": configs.dumps(
-            configs.router_config(ROUTER, connect, acl.access_control("default", [*nodes, ROUTER])),
+            configs.router_config(
+                ROUTER, connect, acl.access_control("default", [*nodes, ROUTER], dict.fromkeys(nodes, 1))
+            ),
             "papac-net: an example router config (table default, the nodes papac certs issues by default).\n"
             "Generated: papac certs --out DIR writes one like it for your own nodes and table.",
         ),

@@ -93,5 +93,10 @@ def dumps(config: dict[str, Any], comment: str) -> str:
     return head + json.dumps(config, indent=2) + "\n"
 
 
-def write(path: Path, config: dict[str, Any], comment: str) -> None:
-    path.write_text(dumps(config, comment))
+def write(path: Path, config: dict[str, Any], comment: str) -> bool:
+    """Write ``config`` to ``path``; whether that changed the file."""
+    text = dumps(config, comment)
+    if path.is_file() and path.read_text() == text:
+        return False
+    path.write_text(text)
+    return True
