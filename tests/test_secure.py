@@ -27,7 +27,7 @@ import zenoh
 from netutil import free_tcp_port, records, wait_for
 
 from papac_net.secure import cli as certs_cli
-from papac_net.secure.certs import NodeId
+from papac_net.secure.certs import NodeId, cert_pem, issue, key_pem, load_ca, write_private
 from papac_net.wire import contract as c
 from papac_net.wire.session import ZenohConfigError, open_session
 
@@ -51,9 +51,11 @@ class Secure:
         self.out, self.port = out, port
         self.sessions: list[zenoh.Session] = []
         self.router: subprocess.Popen | None = None
+        self.variants = 0
 
-    def start_router(self) -> None:
-        """``papac router`` with the generated config, waited for until it listens."""
+    def start_router(self, config: Path | None = None) -> None:
+        """``papac router`` with the generated config (or ``config``), waited for until it
+        listens."""
         log = self.out.parent / "router.log"
         before = log.stat().st_size if log.exists() else 0
         with log.open("ab") as f:
@@ -64,13 +66,13 @@ class Secure:
                     "papac_net.cli",
                     "router",
                     "--zenoh-config",
-                    str(self.out / "router-main.json5"),
+                    str(config or self.out / "router-main.json5"),
                 ],
                 stdout=f,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,
             )
-        up = wait_for(lambda: "listening on" in self.router_log()[before:] or self.router.poll() is not None, 20)
+        up = wait_for(lambda: "listening on" in self.router_log()[before:] or self.router.poll() is not None, 60)
         assert up and self.router.poll() is None, self.router_log()
 
     def router_log(self) -> str:
@@ -87,17 +89,20 @@ class Secure:
                 self.router.wait()
 
     def config(self, cn: str, **tls: object) -> Path:
-        """``cn``'s client config, with ``tls`` entries changed (None removes one), giving
-        up on the router after 1.5 s instead of 10."""
+        """``cn``'s client config (``router-main``: the router's), with ``tls`` entries
+        changed (None removes one), a client giving up on the router after 1.5 s instead
+        of 10."""
         text = (self.out / f"{cn}.json5").read_text()
         cfg = json.loads("".join(ln for ln in text.splitlines(keepends=True) if not ln.startswith("//")))
-        cfg["connect"]["timeout_ms"] = 1500
+        if cfg["mode"] == "client":
+            cfg["connect"]["timeout_ms"] = 1500
         for k, v in tls.items():
             if v is None:
                 cfg["transport"]["link"]["tls"].pop(k, None)
             else:
                 cfg["transport"]["link"]["tls"][k] = v
-        path = self.out / f"{cn}-{len(self.sessions)}-variant.json5"
+        self.variants += 1
+        path = self.out / f"{cn}-{self.variants}-variant.json5"
         path.write_text(json.dumps(cfg))
         return path
 
@@ -107,6 +112,15 @@ class Secure:
         if connected:
             assert wait_for(lambda: list(s.info.routers_zid()), CONNECT_S), f"{config} never reached the router"
         return s
+
+    def close_session(self, s: zenoh.Session) -> None:
+        """Close ``s`` and wait until the router has seen it go: the router has handled
+        everything ``s`` sent before (one link's messages are handled in order), so what
+        it forwarded of them is queued to the other sessions before anything sent after."""
+        zid = str(s.info.zid())
+        self.sessions.remove(s)
+        s.close()
+        assert wait_for(lambda: f"disconnected: {zid}" in self.router_log(), CONNECT_S), self.router_log()[-2000:]
 
     def close(self) -> None:
         for s in self.sessions:
@@ -164,12 +178,13 @@ class Seen:
             return [p for k, p in self.items if k == key]
 
 
-def _warm_up(pub: zenoh.Session, key: str, seen: Seen) -> None:
-    """Put on ``key`` until the viewer hears it: the subscription has reached the router."""
+def _warm_up(pub: zenoh.Session, key: str, seen: Seen, payload: bytes = b"warm-up") -> None:
+    """Put ``payload`` on ``key`` until the viewer hears it: the subscription has reached
+    the router."""
     deadline = time.monotonic() + CONNECT_S
-    while not seen.has(key, b"warm-up"):
+    while not seen.has(key, payload):
         assert time.monotonic() < deadline, f"the viewer never heard {key}"
-        pub.put(key, b"warm-up")
+        pub.put(key, payload)
         time.sleep(0.05)
 
 
@@ -185,7 +200,8 @@ def test_a_client_without_a_certificate_or_with_another_cas_cannot_connect(secur
     fake = other.issue_cert("tracker-human", common_name="tracker-human")
     fake.private_key_pem.write_to_path(str(secure.out / "fake.key"))
     fake.cert_chain_pems[0].write_to_path(str(secure.out / "fake.pem"))
-    (secure.out / "other-ca.pem").write_bytes(other.cert_pem.bytes())
+    # Both CAs, so that this client accepts the router and the router's refusal is what is tested.
+    (secure.out / "both-cas.pem").write_bytes((secure.out / "ca.pem").read_bytes() + other.cert_pem.bytes())
     intruders = {
         "no certificate": secure.config(
             "tracker-human", connect_certificate=None, connect_private_key=None, enable_mtls=False
@@ -193,9 +209,13 @@ def test_a_client_without_a_certificate_or_with_another_cas_cannot_connect(secur
         "another CA": secure.config("tracker-human", connect_certificate="fake.pem", connect_private_key="fake.key"),
         "another CA, trusting it too": secure.config(
             "tracker-human",
-            root_ca_certificate="other-ca.pem",
+            root_ca_certificate="both-cas.pem",
             connect_certificate="fake.pem",
             connect_private_key="fake.key",
+        ),
+        # The right CA, but a server certificate (serverAuth only): not a client's.
+        "the router's certificate": secure.config(
+            "tracker-human", connect_certificate="router-main.pem", connect_private_key="router-main.key"
         ),
     }
     plain = secure.out / "plain-tcp.json5"
@@ -252,13 +272,15 @@ def test_a_certificate_publishes_only_its_own_keys(secure: Secure) -> None:
             s[cn].put(key, payload)
     for key in (hand, setpoint, command, state):
         intruder.put(key, b"intruder")  # ... but may publish nothing
+    # It can publish nothing to pair those with: once the router has seen it go, the
+    # legitimate puts below would reach the viewer after them.
+    secure.close_session(intruder)
     for cn, (key, payload) in legit.items():
         s[cn].put(key, payload)
     s["bridge-papac"].put(actual, b"real actual")
     s["task-table"].put(state, b"real state")
     for key, payload in [*legit.values(), (actual, b"real actual"), (state, b"real state")]:
         assert wait_for(lambda k=key, p=payload: seen.has(k, p), CONNECT_S), f"the viewer never heard {key}"
-    time.sleep(0.3)  # the intruder's puts have no legitimate one after them to wait for
     heard = {p for _, p in seen.items}
     for puts in forged.values():
         for key, payload in puts:
@@ -428,3 +450,57 @@ def test_real_nodes_on_a_secure_table_and_papac_ctl_by_certificate(unbridged: Se
     assert procs["task"].poll() is None
     pause = ctl("demo-ctl", "pause", "20")
     assert pause.returncode == 0 and pause.stdout.startswith("paused"), pause
+
+
+def test_a_renewed_certificate_shuts_the_old_one_out_once_the_router_restarts(secure: Secure) -> None:
+    viewer = secure.open("viewer-web")
+    seen = Seen(viewer, c.table_keys(T))
+    hand = c.tracker_hand_key(T, "human")
+    for ext in ("pem", "key"):  # the copy a thief made of the tracker's certificate and key
+        shutil.copy2(secure.out / f"tracker-human.{ext}", secure.out / f"stolen.{ext}")
+    stolen = secure.config("tracker-human", connect_certificate="stolen.pem", connect_private_key="stolen.key")
+    thief = secure.open(stolen)
+    _warm_up(thief, hand, seen)  # before the renewal the copy is the tracker
+    secure.close_session(thief)
+
+    certs_cli.issue_all(secure.out, [NodeId("tracker", "human")], T, secure.port, [])
+    assert json.loads((secure.out / "nodes.json").read_text())["generations"]["tracker:human"] == 2
+    secure.stop_router()
+    secure.start_router()
+    tracker = secure.open("tracker-human")  # the renewed certificate
+    _warm_up(tracker, hand, seen, b"renewed warm-up")  # and the viewer's subscription is back
+    thief = secure.open(stolen)  # the old certificate still connects (the CA signed it) ...
+    thief.put(hand, b"stolen key")  # ... but has no rights left
+    thief.put(c.node_status_key(T, "tracker", "human"), b"stolen key")
+    secure.close_session(thief)
+    tracker.put(hand, b"renewed key")
+    assert wait_for(lambda: seen.has(hand, b"renewed key"), CONNECT_S)
+    assert b"stolen key" not in {p for _, p in seen.items}
+
+
+def test_a_client_refuses_a_router_whose_certificate_does_not_fit(secure: Secure) -> None:
+    """A router of the right CA is refused if its certificate does not name the host the
+    client dialled, or is a node's (a client certificate); the generated one is accepted."""
+    ca_key, ca_cert = load_ca(secure.out)
+    wrong = {
+        "another host": issue(ca_key, ca_cert, "router-main.9", hosts=["192.0.2.99"], server=True),
+        "a client certificate for this host": issue(
+            ca_key, ca_cert, "router-main.9", hosts=["127.0.0.1", "localhost"], server=False
+        ),
+    }
+    for name, (key, cert) in wrong.items():
+        stem = name.replace(" ", "-")
+        write_private(secure.out / f"{stem}.key", key_pem(key))
+        (secure.out / f"{stem}.pem").write_bytes(cert_pem(cert))
+    routers = {name: (f"{name.replace(' ', '-')}.pem", f"{name.replace(' ', '-')}.key") for name in wrong}
+    routers["a node's certificate"] = ("tracker-human.pem", "tracker-human.key")
+    secure.stop_router()
+    for name, (pem, key) in routers.items():
+        secure.start_router(secure.config("router-main", listen_certificate=pem, listen_private_key=key))
+        with pytest.raises(ZenohConfigError, match="Unable to connect"):
+            secure.open(secure.config("viewer-web"), connected=False)
+        assert secure.router.poll() is None, (name, secure.router_log()[-2000:])  # refused, not gone
+        secure.stop_router()
+    # The control: the same client config and the router's own certificate.
+    secure.start_router(secure.config("router-main"))
+    secure.open(secure.config("viewer-web"))
