@@ -227,19 +227,11 @@ def run(args: argparse.Namespace) -> int:
     children = build_children(args, run_dir, port)
     certs = None
     if args.secure:
-        from papac_net.secure.certs import NodeId
-        from papac_net.secure.demo import secure_children
+        from papac_net.secure import demo as secure_demo
 
-        # Keys only for this run: made in a private temporary folder, removed at the end.
-        certs = Path(tempfile.mkdtemp(prefix="papac-certs-"))
-        nodes = {
-            "task": NodeId("task", "table"),
-            "agent": NodeId("agent", AGENT_ID),
-            "tracker": NodeId("tracker", HUMAN_ID),
-            "bridge": NodeId("bridge", AGENT_ID),
-            "recorder": NodeId("viewer", "recorder"),
-        }
-        children = secure_children(children, nodes, args.table, port, certs, run_dir)
+        # Keys only for this run, in a private temporary folder made inside the try below,
+        # so that however the run ends the finally removes it.
+        certs = secure_demo.certs_dir()
     print(f"papac demo: {total} trials, logs and records in {run_dir}", file=sys.stderr)
     bar = None
     progress = None
@@ -272,6 +264,23 @@ def run(args: argparse.Namespace) -> int:
         last=("recorder", "router"),  # the router after everyone, so nothing said is lost
     )
     try:
+        if certs is not None:
+            from papac_net.secure.certs import NodeId
+
+            nodes = {
+                "task": NodeId("task", "table"),
+                "agent": NodeId("agent", AGENT_ID),
+                "tracker": NodeId("tracker", HUMAN_ID),
+                "bridge": NodeId("bridge", AGENT_ID),
+                "recorder": NodeId("viewer", "recorder"),
+            }
+            # In place: the supervisor runs this same list.
+            children[:] = secure_demo.secure_children(children, nodes, args.table, port, certs, run_dir)
+            print(
+                f"papac demo: --secure: certificates in {certs} until the demo ends; the experimenter's: "
+                f"papac ctl COMMAND --table {args.table} --zenoh-config {secure_demo.ctl_config(certs)}",
+                file=sys.stderr,
+            )
         with sup:
             if args.driver != "none":
                 watch_mod = load("papac.watches", "motion")

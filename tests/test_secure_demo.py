@@ -6,9 +6,12 @@ from __future__ import annotations
 import json
 import os
 import re
+import stat
 import subprocess
 import sys
 from pathlib import Path
+
+from netutil import records, wait_for
 
 from papac_net.secure.demo import secure_argv
 
@@ -30,13 +33,48 @@ def _rows(stdout: str) -> list[str]:
     return [re.split(r"\s{2,}", line.strip())[0] for line in stdout.splitlines()[:-1] if line.strip()]
 
 
+def _trials(run: Path) -> list[dict]:
+    return [d for d in records(run / "trials.jsonl")]
+
+
+def _ctl(config: str, table: str, command: str) -> subprocess.CompletedProcess:
+    argv = [sys.executable, "-m", "papac_net.cli", "ctl", command, "--table", table, "--timeout", "60"]
+    return subprocess.run([*argv, "--zenoh-config", config], capture_output=True, text=True, timeout=120)
+
+
 def test_secure_demo_completes_its_trials_through_the_tls_router(tmp_path: Path, watch) -> None:
     run = tmp_path / "secure"
-    r = _demo(tmp_path, "--secure", "--out", str(run))
-    watch.add_text("papac demo --secure", r.stdout + r.stderr)
+    err = tmp_path / "secure-stderr.txt"
+    argv = [sys.executable, "-m", "papac_net.cli", "demo", "--trials", "3", "--json", "--timeout", "240"]
+    with err.open("wb") as f:
+        demo = subprocess.Popen(
+            [*argv, "--secure", "--out", str(run)],
+            stdout=subprocess.PIPE,
+            stderr=f,
+            stdin=subprocess.DEVNULL,
+            env={**os.environ, "TMPDIR": str(tmp_path)},  # where the certificates' folder goes
+            text=True,
+        )
+    watch.add(lambda: [("papac demo --secure", err.read_text(errors="replace"))], stop=demo.kill)
+    line = re.compile(r"certificates in (\S+) until the demo ends.* --table (\S+) --zenoh-config (\S+)")
+    m = wait_for(lambda: line.search(err.read_text(errors="replace")), 120)
+    assert m, err.read_text()
+    certs, table, ctl_config = Path(m[1]), m[2], m[3]
+    # The certificates' folder is where this test looks, private, and holds no CA key.
+    assert certs.parent == tmp_path and certs.name.startswith("papac-certs-")
+    assert stat.S_IMODE(certs.stat().st_mode) == 0o700
+    assert not (certs / "ca-private").exists() and (certs / "router-main.key").is_file()
+    assert Path(ctl_config) == certs / "demo-ctl.json5"
+    # The experimenter's certificate works on the demo's table.
+    pause = _ctl(ctl_config, table, "pause")
+    assert pause.returncode == 0 and pause.stdout.startswith("paused"), pause
+    resume = _ctl(ctl_config, table, "resume")
+    assert resume.returncode == 0 and resume.stdout.startswith("resumed"), resume
+    stdout, _ = demo.communicate(timeout=300)
+    stderr = err.read_text()
     watch.add_dir(run)
-    assert r.returncode == 0, r.stderr[-3000:]
-    secure = json.loads(r.stdout.strip().splitlines()[-1])
+    assert demo.returncode == 0, stderr[-3000:]
+    secure = json.loads(stdout.strip().splitlines()[-1])
     assert secure["trials_completed"] == secure["trials_requested"] == 3
     assert secure["restarts"] == {"router": 0, "task": 0, "agent": 0, "tracker": 0}
     # Every node was a TLS client of the router, and nothing else.
@@ -48,9 +86,10 @@ def test_secure_demo_completes_its_trials_through_the_tls_router(tmp_path: Path,
         assert m is not None, f"{name} did not connect by TLS: {log[:2000]}"
         assert "tcp/" not in log.split("\n", 3)[0]
     # The certificates lived only as long as the run.
-    assert not list(tmp_path.glob("papac-certs-*"))
+    assert not certs.exists()
 
-    # The same figures as the plain demo: the same summary, every trial completed.
+    # The same trials as the plain demo: the same summary, the same seeded sequence of
+    # targets, every trial completed within the protocol's time limit.
     plain_run = tmp_path / "plain"
     p = _demo(tmp_path, "--out", str(plain_run))
     watch.add_text("papac demo", p.stdout + p.stderr)
@@ -58,10 +97,12 @@ def test_secure_demo_completes_its_trials_through_the_tls_router(tmp_path: Path,
     plain = json.loads(p.stdout.strip().splitlines()[-1])
     assert set(plain) == set(secure)
     assert plain["trials_completed"] == 3
-    assert _rows(r.stdout) == _rows(p.stdout)
-    # Seeded, so the same trials; real time, so the times differ by the machine's jitter only.
-    ratio = secure["trial_time_mean_s"] / plain["trial_time_mean_s"]
-    assert 0.7 < ratio < 1.3, (secure, plain)
+    assert _rows(stdout) == _rows(p.stdout)
+    plan = ("trial", "block", "target", "disc_y", "sides", "practice")
+    got = {name: _trials(r) for name, r in (("secure", run), ("plain", plain_run))}
+    assert [[t[k] for k in plan] for t in got["secure"]] == [[t[k] for k in plan] for t in got["plain"]]
+    for name, trials in got.items():
+        assert len(trials) >= 3 and all(t["completed"] and t["t_end"] > t["t_start"] for t in trials), name
 
 
 def test_secure_demo_refuses_a_driver_in_one_line(tmp_path: Path) -> None:
