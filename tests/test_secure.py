@@ -7,6 +7,9 @@ is always judged by a *third* session (a viewer with its own certificate), and e
 "receives nothing" is paired with a legitimate publish on the same key that the viewer
 *does* receive, sent after the forged one by the same session: Zenoh keeps one session's
 messages in order, so once the legitimate one has arrived the forged one would have too.
+A session that may publish nothing at all is closed after its forged puts, and the
+legitimate publish comes from another session once the router has logged it gone
+(:meth:`Secure.close_session`).
 """
 
 from __future__ import annotations
