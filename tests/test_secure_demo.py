@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import stat
 import subprocess
 import sys
@@ -135,3 +136,40 @@ def test_secure_argv_swaps_the_endpoints_for_the_config() -> None:
         "--zenoh-config",
         "c/agent-x.json5",
     ]
+
+
+def test_secure_demo_hung_up_mid_run_stops_and_removes_its_certificates(tmp_path: Path, watch) -> None:
+    run = tmp_path / "run"
+    err = tmp_path / "stderr.txt"
+    argv = [sys.executable, "-m", "papac_net.cli", "demo", "--trials", "30", "--timeout", "240", "--secure"]
+    with err.open("wb") as f:
+        demo = subprocess.Popen(
+            [*argv, "--out", str(run)],
+            stdout=subprocess.DEVNULL,
+            stderr=f,
+            stdin=subprocess.DEVNULL,
+            env={**os.environ, "TMPDIR": str(tmp_path)},
+        )
+    watch.add(lambda: [("papac demo --secure", err.read_text(errors="replace"))], stop=demo.kill)
+    m = wait_for(lambda: re.search(r"certificates in (\S+) until the demo ends", err.read_text(errors="replace")), 120)
+    assert m, err.read_text()
+    certs = Path(m[1])
+    assert certs.parent == tmp_path and (certs / "tracker-human.key").is_file()
+    # The run is under way (a trial recorded) when the terminal goes.
+    assert wait_for(lambda: records(run / "trials.jsonl"), 120), err.read_text()[-3000:]
+    pids = json.loads((run / "pids.json").read_text())
+
+    def orphans() -> None:  # if the demo died without stopping its children, stop them
+        for pid in pids.values():
+            try:  # only if the pid is still this run's child (pids are reused)
+                if str(certs).encode() in Path(f"/proc/{pid}/cmdline").read_bytes():
+                    os.kill(pid, signal.SIGTERM)
+            except (FileNotFoundError, ProcessLookupError):
+                pass
+
+    watch.add(lambda: [], stop=orphans)
+    demo.send_signal(signal.SIGHUP)
+    demo.wait(60)
+    assert not certs.exists(), err.read_text()[-3000:]
+    for name, pid in pids.items():  # every child was stopped
+        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower(), name
