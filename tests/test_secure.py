@@ -76,7 +76,9 @@ class Secure:
                 stdin=subprocess.DEVNULL,
             )
         up = wait_for(lambda: "listening on" in self.router_log()[before:] or self.router.poll() is not None, 60)
-        assert up and self.router.poll() is None, self.router_log()
+        if not (up and self.router.poll() is None):
+            self.stop_router()  # not left running when the test gives up on it
+            pytest.fail(f"the router did not start:\n{self.router_log()[before:][-3000:]}")
 
     def router_log(self) -> str:
         log = self.out.parent / "router.log"
