@@ -119,11 +119,6 @@ def test_a_session_through_the_router_with_every_node_a_client(procs, tmp_path):
     assert s["periods"] > 0 and math.isfinite(s["setpoint_to_command_p50_ms"]), s
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="papac_net/nodes/node.py counts only info.peers_zid() as company; a client's "
-    "router is in info.routers_zid(), so every client node warns 'no peer yet' every 5 s",
-)
 def test_client_nodes_do_not_warn_that_they_have_no_peer(procs, tmp_path):
     start_router(procs)
     trio(procs, tmp_path, trials=50)

@@ -183,7 +183,9 @@ class Node:
         if now < self._next_wait_log:
             return
         self._next_wait_log = now + WAIT_LOG_S
-        if not any(True for _ in self.session.info.peers_zid()):
+        # A client's company is its router (routers_zid), a peer's the other peers.
+        info = self.session.info
+        if not any(True for _ in info.peers_zid()) and not any(True for _ in info.routers_zid()):
             self.log.warning("no peer yet: still trying %s", ", ".join(self._connect))
         for key, what in list(self._waiting.items()):
             if self.inbox.age(key) is not None:
