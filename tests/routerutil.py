@@ -38,13 +38,15 @@ def start_router(
     return p
 
 
-def start_client(procs: Procs, name: str, *args: str, connect: str | None = None) -> subprocess.Popen:
-    """``papac <args[0]> --table <procs' table> --zenoh-config deploy/zenoh-client.json5
-    --connect <router> <args[1:]>``: a node as a client of the router (default: the
-    procs' port)."""
+def start_client(
+    procs: Procs, name: str, *args: str, connect: str | None = None, config: str | Path = CLIENT_CONFIG
+) -> subprocess.Popen:
+    """``papac <args[0]> --table <procs' table> --zenoh-config <config> --connect <router>
+    <args[1:]>``: a node as a client of the router (default: deploy/zenoh-client.json5,
+    the procs' port)."""
     ep = connect or procs.endpoint
     argv = [sys.executable, "-m", "papac_net.cli", args[0], "--table", procs.table]
-    argv += ["--zenoh-config", CLIENT_CONFIG, "--connect", ep, *args[1:]]
+    argv += ["--zenoh-config", str(config), "--connect", ep, *args[1:]]
     return _popen(procs, name, argv)
 
 
