@@ -4,6 +4,8 @@
   co-actor, timed in batches; baseline: a no-op method call in the same loop shape.
 - ``sim``: one whole session (default the 2 x 150 protocol) at the 1 ms step, wall time
   against simulated time.
+- ``tables``: N tables of task, agent and simulated tracker through one router, latency
+  and CPU per table count (:mod:`papac_net.bench_tables`).
 """
 
 from __future__ import annotations

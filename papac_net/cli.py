@@ -137,6 +137,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from papac_net.record.bench import bench_record
 
         out = bench_record(seconds=args.seconds)
+    elif args.what == "tables":
+        from papac_net.bench_tables import run_cli
+
+        return run_cli(args)  # one line per table count, printed as each is measured
     else:
         out = bench.bench_sim(trials=args.trials, seed=args.seed)
     print(json.dumps(out))
@@ -186,7 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(fn=cmd_fidelity)
 
     p = sub.add_parser("bench", help="benchmarks: one JSON line of figures")
-    p.add_argument("what", choices=("step", "sim", "latency", "loop", "codec", "web", "record"), help="which benchmark")
+    p.add_argument(
+        "what", choices=("step", "sim", "latency", "loop", "codec", "web", "record", "tables"), help="which benchmark"
+    )
     p.add_argument(
         "--seconds", type=float_in(0, 3600, lo_open=True), default=30.0, help="loop and record: how long to measure"
     )
@@ -196,6 +202,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--trials", type=int_in(1), default=None, help="sim: trials (default: the protocol's)")
     p.add_argument("--seed", type=int, default=0, help="sim: seed")
+    from papac_net.bench_tables import NETWORKS, table_counts
+
+    p.add_argument(
+        "--tables", type=table_counts, default="1,2,4,8", help="tables: table counts to measure, e.g. 1,2,4,8"
+    )
+    p.add_argument(
+        "--network",
+        choices=tuple(NETWORKS),
+        action="append",
+        default=None,
+        help="tables: router and client configuration, repeatable to compare in one run (default: plain)",
+    )
+    p.add_argument("--out", type=output_dir, default=None, help="tables: folder for the children's logs")
     p.set_defaults(fn=cmd_bench)
 
     p = sub.add_parser("params", help="print docs/parameters.md, generated from the code")
