@@ -17,7 +17,11 @@ per count:
   process, is reported on its own): user + system seconds from ``/proc/<pid>/stat``
   over the window, per second of the window.  The networked loop runs in real time,
   so that is CPU seconds per simulated second; also per table, by role, and as a share
-  of the machine's cores (1.0: every core busy, i.e. saturated).
+  of the machine's cores (1.0: every core busy, i.e. saturated);
+- the whole host's busy share over the window (``/proc/stat``, whoever used it) and each
+  tracker's sample rate as the observer heard it (120 Hz unless the machine starves it),
+  so that figures taken on a machine saturated by this bench, or by anything else, say
+  so.
 
 ``--network NAME`` (repeatable) chooses how the router and the clients are configured
 (:data:`NETWORKS`); with several, each count is measured under each in turn in the same
@@ -119,6 +123,14 @@ def _cpu_s(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _host_ticks() -> tuple[int, int]:
+    """(busy, total) CPU ticks of the whole host so far, all cores (``/proc/stat``)."""
+    with open("/proc/stat") as fh:
+        ticks = [int(x) for x in fh.readline().split()[1:]]
+    idle = ticks[3] + (ticks[4] if len(ticks) > 4 else 0)  # idle + iowait
+    return sum(ticks) - idle, sum(ticks)
+
+
 def _figures(ms: list[float]) -> dict[str, float | int | None]:
     if not ms:
         return {"p50_ms": None, "p99_ms": None, "n": 0}
@@ -218,6 +230,7 @@ def measure(net: Network, n: int, seconds: float, logs: Path) -> dict[str, Any]:
             pids = {ch.name: ch.proc.pid for ch in kids if ch.proc is not None}
             cpu0 = {name: _cpu_s(pid) for name, pid in pids.items()}
             own0 = time.process_time()
+            host0 = _host_ticks()
             for tab in seen.values():
                 tab.clear()
             t0 = time.monotonic()
@@ -227,7 +240,9 @@ def measure(net: Network, n: int, seconds: float, logs: Path) -> dict[str, Any]:
             wall = time.monotonic() - t0
             cpu1 = {name: _cpu_s(pid) for name, pid in pids.items()}
             own = time.process_time() - own0
+            host1 = _host_ticks()
             lat = {t: tab.latencies_ms() for t, tab in seen.items()}
+            rates = {t: len(tab.published) / wall for t, tab in seen.items()}
             for sub in subs:
                 sub.undeclare()
         finally:
@@ -245,7 +260,7 @@ def measure(net: Network, n: int, seconds: float, logs: Path) -> dict[str, Any]:
         "tables": n,
         "seconds": round(wall, 2),
         "latency": "tracker sample publish -> first setpoint naming it, at an observer client",
-        "per_table": [{"table": t, **_figures(ms)} for t, ms in lat.items()],
+        "per_table": [{"table": t, **_figures(ms), "samples_per_s": round(rates[t], 1)} for t, ms in lat.items()],
         "all_tables": _figures(everything),
         "cpu_s_per_s": round(total / wall, 3),
         "cpu_s_per_s_per_table": round(total / wall / n, 3),
@@ -253,6 +268,9 @@ def measure(net: Network, n: int, seconds: float, logs: Path) -> dict[str, Any]:
         "observer_cpu_s_per_s": round(own / wall, 3),
         "cores": cores,
         "machine_share": round((total + own) / wall / cores, 3),
+        # Everything on the host, this bench or not: near 1.0 the figures are a starved
+        # machine's (the trackers then publish below their 120 Hz, see samples_per_s).
+        "host_busy_share": round((host1[0] - host0[0]) / max(1, host1[1] - host0[1]), 3),
         "loadavg_1min_after": round(os.getloadavg()[0], 2),
     }
 

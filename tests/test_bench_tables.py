@@ -40,6 +40,8 @@ def test_one_and_two_tables_through_one_router(tmp_path, watch):
         assert set(roles) == {"router", "task", "agent", "tracker"} and all(v > 0 for v in roles.values()), roles
         assert sum(roles.values()) == pytest.approx(d["cpu_s_per_s"], abs=0.01)
         assert d["cores"] >= 1 and 0 < d["machine_share"] and d["observer_cpu_s_per_s"] >= 0
+        assert 0 < d["host_busy_share"] <= 1.0
+        assert all(0 < t["samples_per_s"] <= 130 for t in d["per_table"]), d["per_table"]  # 120 Hz trackers
     # Both tables' processes are counted: two trios cost more than one.
     assert lines[1]["cpu_s_per_s_by_role"]["agent"] > lines[0]["cpu_s_per_s_by_role"]["agent"]
 
