@@ -10,9 +10,12 @@ per count:
   names as its source (the setpoint's ``src_seq``), the time from the sample's publish
   stamp (``t`` of its envelope, the tracker's wall clock) to the arrival, at an
   observer session that is itself a client of the router, of the first setpoint naming
-  it (the observer's wall clock; one host, one clock).  It includes the agent's wait
-  for its next 120 Hz tick (up to 8.3 ms, about half of that on average), two passes
-  through the router and the observer's own callback;
+  it (the observer's wall clock; one host, one clock).  It includes two passes through
+  the router, the agent's work and the observer's own callback and, with the agents'
+  default ``--trigger rate``, the agent's wait for its next 120 Hz tick (up to 8.3 ms,
+  about half of that on average); ``--trigger sample`` runs the agents with
+  ``--trigger sample`` (a setpoint also on every sample, at once), which leaves the
+  tick out and shows what the network adds;
 - **CPU** of all the processes (the router and the 3N nodes; the observer, in this
   process, is reported on its own): user + system seconds from ``/proc/<pid>/stat``
   over the window, per second of the window.  The networked loop runs in real time,
@@ -178,7 +181,7 @@ class _Table:
             return [(self.answered[s] - t) * 1e3 for s, t in self.published.items() if s in self.answered]
 
 
-def _children(net: Network, tables: list[str], logs: Path) -> list[Child]:
+def _children(net: Network, tables: list[str], logs: Path, trigger: str = "rate") -> list[Child]:
     kids = [Child("router", net.router_argv(), logs / "router.log")]
     for k, table in enumerate(tables):
         common = ["--table", table]
@@ -186,7 +189,7 @@ def _children(net: Network, tables: list[str], logs: Path) -> list[Child]:
         task += ["--trials", "1000", "--seed", str(k), "--agent", AGENT_ID, "--actor", HUMAN_ID, "--no-session-file"]
         task += ["--new-session"]
         agent = ["agent", *common, *net.node_args(table, "agent"), "--id", AGENT_ID, "--actor", HUMAN_ID]
-        agent += ["--seed", str(3 * k + 1), "--log-dir", str(logs)]
+        agent += ["--seed", str(3 * k + 1), "--log-dir", str(logs), "--trigger", trigger]
         tracker = ["tracker-bridge", *common, *net.node_args(table, "tracker"), "--source", "sim"]
         tracker += ["--actor", HUMAN_ID, "--agent", AGENT_ID, "--seed", str(3 * k + 2)]
         for role, argv in zip(ROLES, (task, agent, tracker), strict=True):
@@ -198,12 +201,13 @@ class BenchError(RuntimeError):
     """A child died or a table never answered; the message says which, with its log's end."""
 
 
-def measure(net: Network, n: int, seconds: float, logs: Path) -> dict[str, Any]:
-    """One count: ``n`` trios through one router under ``net``, measured ``seconds`` s."""
+def measure(net: Network, n: int, seconds: float, logs: Path, trigger: str = "rate") -> dict[str, Any]:
+    """One count: ``n`` trios through one router under ``net``, measured ``seconds`` s;
+    ``trigger``: the agents' ``--trigger``."""
     tables = [f"bench{k}" for k in range(n)]
     logs.mkdir(parents=True, exist_ok=True)
     net.setup(tables)
-    kids = _children(net, tables, logs)
+    kids = _children(net, tables, logs, trigger)
     sup = Supervisor(f"papac bench tables ({net.name}, {n})", kids, session=None)
     seen = {t: _Table(t) for t in tables}
 
@@ -258,6 +262,7 @@ def measure(net: Network, n: int, seconds: float, logs: Path) -> dict[str, Any]:
         "bench": "tables",
         "network": net.name,
         "tables": n,
+        "trigger": trigger,
         "seconds": round(wall, 2),
         "latency": "tracker sample publish -> first setpoint naming it, at an observer client",
         "per_table": [{"table": t, **_figures(ms), "samples_per_s": round(rates[t], 1)} for t, ms in lat.items()],
@@ -276,7 +281,11 @@ def measure(net: Network, n: int, seconds: float, logs: Path) -> dict[str, Any]:
 
 
 def bench_tables(
-    counts: list[int], seconds: float = 20.0, networks: list[str] | None = None, out: Path | None = None
+    counts: list[int],
+    seconds: float = 20.0,
+    networks: list[str] | None = None,
+    out: Path | None = None,
+    trigger: str = "rate",
 ) -> Iterator[dict[str, Any]]:
     """One figures dict per (count, network), in order, as each is measured.
 
@@ -287,14 +296,14 @@ def bench_tables(
     for n in counts:
         for name in networks:
             net = NETWORKS[name](root / f"{name}-{n}", free_port())
-            yield measure(net, n, seconds, root / f"{name}-{n}")
+            yield measure(net, n, seconds, root / f"{name}-{n}", trigger)
 
 
 def run_cli(args: argparse.Namespace, emit: Callable[[str], None] = print) -> int:
     """``papac bench tables``: one JSON line per count and network; exit 1 with one line
     if a child dies or a table never answers."""
     try:
-        for fig in bench_tables(args.tables, args.seconds, args.network, args.out):
+        for fig in bench_tables(args.tables, args.seconds, args.network, args.out, args.trigger):
             emit(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in fig.items()}))
     except BenchError as e:
         print(f"papac bench tables: {e}", file=sys.stderr)

@@ -214,6 +214,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="tables: router and client configuration, repeatable to compare in one run (default: plain)",
     )
+    p.add_argument(
+        "--trigger",
+        choices=("rate", "sample"),
+        default="rate",
+        help="tables: the agents' --trigger (rate: 120 Hz setpoints as deployed; sample: also one per "
+        "tracker sample, the latency without the tick's wait)",
+    )
     p.add_argument("--out", type=output_dir, default=None, help="tables: folder for the children's logs")
     p.set_defaults(fn=cmd_bench)
 

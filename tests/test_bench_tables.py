@@ -28,7 +28,7 @@ def test_one_and_two_tables_through_one_router(tmp_path, watch):
     lines = [json.loads(line) for line in out.stdout.splitlines()]
     assert [(d["bench"], d["network"], d["tables"]) for d in lines] == [("tables", "plain", 1), ("tables", "plain", 2)]
     for d in lines:
-        assert d["seconds"] >= 4.0
+        assert d["seconds"] >= 4.0 and d["trigger"] == "rate"
         assert [t["table"] for t in d["per_table"]] == [f"bench{k}" for k in range(d["tables"])]
         for fig in [*d["per_table"], d["all_tables"]]:
             # 120 Hz samples for 4 s: most of them named by a setpoint.
@@ -46,6 +46,16 @@ def test_one_and_two_tables_through_one_router(tmp_path, watch):
     assert lines[1]["cpu_s_per_s_by_role"]["agent"] > lines[0]["cpu_s_per_s_by_role"]["agent"]
 
 
+def test_agents_triggered_by_samples(tmp_path, watch):
+    out = _bench("--tables", "1", "--seconds", "3", "--trigger", "sample", "--out", str(tmp_path / "logs"))
+    watch.add_text("bench tables", out.stdout + out.stderr)
+    watch.add_dir(tmp_path / "logs" / "plain-1")
+    assert out.returncode == 0, out.stderr[-3000:]
+    (d,) = [json.loads(line) for line in out.stdout.splitlines()]
+    assert d["trigger"] == "sample" and d["all_tables"]["n"] > 100, d
+    assert 0.0 <= d["all_tables"]["p50_ms"] <= d["all_tables"]["p99_ms"], d
+
+
 @pytest.mark.parametrize(
     "args,option,reason",
     [
@@ -53,6 +63,7 @@ def test_one_and_two_tables_through_one_router(tmp_path, watch):
         (["--tables", "1,x"], "--tables", "comma-separated integers"),
         (["--network", "nope"], "--network", "invalid choice"),
         (["--seconds", "0"], "--seconds", "must be a number > 0"),
+        (["--trigger", "often"], "--trigger", "invalid choice"),
     ],
 )
 def test_bad_values_are_refused_by_name(args, option, reason):
