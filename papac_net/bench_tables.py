@@ -29,7 +29,8 @@ per count:
 ``--network NAME`` (repeatable) chooses how the router and the clients are configured
 (:data:`NETWORKS`); with several, each count is measured under each in turn in the same
 run, so their figures see the same machine.  ``plain`` is the loopback TCP router of
-deploy/zenoh-router.json5 and deploy/zenoh-client.json5.
+deploy/zenoh-router.json5 and deploy/zenoh-client.json5; ``secure`` a router with mutual
+TLS and access control on loopback, certificates made for the run (:class:`SecureNetwork`).
 """
 
 from __future__ import annotations
@@ -110,8 +111,70 @@ class Network:
         return ws.open_session(str(ws.CLIENT_CONFIG), connect=[self.endpoint])
 
 
+class SecureNetwork(Network):
+    """The router with mutual TLS and default-deny access control (``papac certs``'s
+    files, docs/deploy.md), every node a client with its own certificate.
+
+    One identity per role serves every table (``task-table``, ``agent-papac``,
+    ``tracker-human``; the observer is ``viewer-recorder``): the router's access
+    control is the union of each table's generated rules, so each role may publish its
+    own keys on every bench table, and nothing else.  The files go in ``workdir/certs``.
+    """
+
+    name = "secure"
+
+    def _nodes(self) -> list[Any]:
+        from papac_net.secure.certs import NodeId
+
+        return [
+            NodeId("task", "table"),
+            NodeId("agent", AGENT_ID),
+            NodeId("tracker", HUMAN_ID),
+            NodeId("viewer", "recorder"),
+        ]
+
+    @property
+    def certs(self) -> Path:
+        return self.workdir / "certs"
+
+    def setup(self, tables: list[str]) -> None:
+        from papac_net.secure import acl, configs
+        from papac_net.secure.cli import ROUTER, issue_all
+
+        nodes = self._nodes()
+        issue_all(self.certs, nodes, tables[0], self.port, [])
+        rules, subjects, policies = [], {}, []
+        for table in tables:  # one table's rules per table, ids made unique by the table
+            ac = acl.access_control(table, nodes)
+            rules += [{**r, "id": f"{table}-{r['id']}"} for r in ac["rules"]]
+            subjects.update({sub["id"]: sub for sub in ac["subjects"]})
+            policies += [
+                {**pol, "id": f"{table}-{pol['id']}", "rules": [f"{table}-{r}" for r in pol["rules"]]}
+                for pol in ac["policies"]
+            ]
+        merged = {**ac, "rules": rules, "subjects": list(subjects.values()), "policies": policies}
+        listen = [configs.tls_endpoint("127.0.0.1", self.port)]
+        configs.write(
+            self.certs / f"{ROUTER.cn}.json5",
+            configs.router_config(ROUTER, listen, merged),
+            f"papac bench tables: a secure router for {len(tables)} bench tables (mutual TLS, default deny).",
+        )
+
+    def router_argv(self) -> list[str]:
+        from papac_net.secure.cli import ROUTER
+
+        return papac_argv("router", "--zenoh-config", str(self.certs / f"{ROUTER.cn}.json5"))
+
+    def node_args(self, table: str, role: str) -> list[str]:
+        cn = {"task": "task-table", "agent": f"agent-{AGENT_ID}", "tracker": f"tracker-{HUMAN_ID}"}[role]
+        return ["--zenoh-config", str(self.certs / f"{cn}.json5")]
+
+    def observer(self) -> zenoh.Session:
+        return ws.open_session(str(self.certs / "viewer-recorder.json5"))
+
+
 #: ``--network`` names -> the :class:`Network` class they measure.
-NETWORKS: dict[str, type[Network]] = {"plain": Network}
+NETWORKS: dict[str, type[Network]] = {"plain": Network, "secure": SecureNetwork}
 
 
 def _cpu_s(pid: int) -> float | None:

@@ -56,6 +56,23 @@ def test_agents_triggered_by_samples(tmp_path, watch):
     assert 0.0 <= d["all_tables"]["p50_ms"] <= d["all_tables"]["p99_ms"], d
 
 
+def test_plain_and_secure_networks_in_one_run(tmp_path, watch):
+    """Two tables through a mutual-TLS router with access control, beside the plain one:
+    both tables answer through it (the merged per-table rules let each role publish its
+    own keys on every bench table)."""
+    logs = tmp_path / "logs"
+    out = _bench("--tables", "2", "--seconds", "3", "--network", "plain", "--network", "secure", "--out", str(logs))
+    watch.add_text("bench tables", out.stdout + out.stderr)
+    watch.add_dir(logs / "plain-2")
+    watch.add_dir(logs / "secure-2")
+    assert out.returncode == 0, out.stderr[-3000:]
+    lines = [json.loads(line) for line in out.stdout.splitlines()]
+    assert [(d["network"], d["tables"]) for d in lines] == [("plain", 2), ("secure", 2)]
+    secure = lines[1]
+    assert all(t["n"] > 50 for t in secure["per_table"]), secure["per_table"]
+    assert "tls/127.0.0.1:" in (logs / "secure-2" / "router.log").read_text()
+
+
 @pytest.mark.parametrize(
     "args,option,reason",
     [
