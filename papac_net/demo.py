@@ -36,17 +36,7 @@ from papac_net.model import ModelParams, SubMovement
 from papac_net.nodes.task_node import add_study_args, read_trials
 from papac_net.plugins import load
 from papac_net.sim import AGENT, SimResult, summarise
-
-# Supervision lives in papac_net.supervisor; these names stay importable from here.
-from papac_net.supervisor import (  # noqa: F401
-    LOG_TAIL_LINES,
-    Child,
-    Supervisor,
-    death_report,
-    free_port,
-    log_tail,
-    papac_argv,
-)
+from papac_net.supervisor import Child, Supervisor, free_port, papac_argv
 
 AGENT_ID, HUMAN_ID = AGENT, "human"
 

@@ -16,7 +16,7 @@ import sys
 import pytest
 from netutil import records, wait_for
 
-from papac_net.demo import death_report, log_tail
+from papac_net.supervisor import death_report, log_tail
 
 
 def _papac(*argv: str, timeout: float = 120) -> subprocess.CompletedProcess:

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from papac_net.demo import Child, free_port, papac_argv
+from papac_net.supervisor import Child, free_port, papac_argv
 
 CHROMIUM_ARGS = [
     "--enable-unsafe-swiftshader",
