@@ -139,13 +139,14 @@ class SecureNetwork(Network):
 
     def setup(self, tables: list[str]) -> None:
         from papac_net.secure import acl, configs
-        from papac_net.secure.cli import ROUTER, issue_all
+        from papac_net.secure.cli import ROUTER, generations, issue_all
 
         nodes = self._nodes()
         issue_all(self.certs, nodes, tables[0], self.port, [])
+        gens = generations(self.certs)  # only a node's current certificate has rights
         rules, subjects, policies = [], {}, []
         for table in tables:  # one table's rules per table, ids made unique by the table
-            ac = acl.access_control(table, nodes)
+            ac = acl.access_control(table, nodes, gens)
             rules += [{**r, "id": f"{table}-{r['id']}"} for r in ac["rules"]]
             subjects.update({sub["id"]: sub for sub in ac["subjects"]})
             policies += [

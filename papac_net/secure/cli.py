@@ -167,6 +167,11 @@ def _read_manifest(out: Path) -> dict:
         raise CertError(f"{path}: not a papac certs manifest: {e}") from None
 
 
+def generations(out: Path) -> dict[NodeId, int]:
+    """Each node's current certificate generation in the folder ``out`` (its manifest)."""
+    return dict(_read_manifest(out).get("generations", {}))
+
+
 def issue_all(
     out: Path,
     nodes: list[NodeId],
