@@ -201,10 +201,6 @@ def write_run_info(args: argparse.Namespace, run_dir: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     from papac_net.report import Progress, results_table
 
-    if args.secure and args.driver != "none":
-        # The bridge's command watch (a plug-in) opens a plain loopback session.
-        print("papac demo: --secure: not with --driver yet (the command watch has no certificate)", file=sys.stderr)
-        return 2
     cfg = validate_inputs(args)
     total = args.trials if args.trials is not None else cfg.protocol.blocks * cfg.protocol.trials_per_block
     run_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="papac-demo-"))
@@ -274,7 +270,8 @@ def run(args: argparse.Namespace) -> int:
         with sup:
             if args.driver != "none":
                 watch_mod = load("papac.watches", "motion")
-                watch = watch_mod.CommandWatch(args.table, args.motion_config, port, AGENT_ID, HUMAN_ID)
+                own = secure_demo.watch_config(certs) if certs is not None else None
+                watch = watch_mod.CommandWatch(args.table, args.motion_config, port, AGENT_ID, HUMAN_ID, own)
             outcome = sup.run(tick)
     finally:
         if watch is not None:

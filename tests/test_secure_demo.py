@@ -106,11 +106,18 @@ def test_secure_demo_completes_its_trials_through_the_tls_router(tmp_path: Path,
         assert len(trials) >= 3 and all(t["completed"] and t["t_end"] > t["t_start"] for t in trials), name
 
 
-def test_secure_demo_refuses_a_driver_in_one_line(tmp_path: Path) -> None:
-    r = _demo(tmp_path, "--secure", "--driver", "avatar")
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "--secure" in lines[0] and "--driver" in lines[0], r.stderr
+def test_secure_demo_with_the_motion_bridge_checks_its_commands_through_the_router(tmp_path: Path, watch) -> None:
+    """The bridge is a client with its own certificate, and the demo's command watch hears
+    its commands through the TLS router with a viewer's: every trial done, every command
+    within the limits."""
+    run = tmp_path / "run"
+    watch.add_dir(run)
+    r = _demo(tmp_path, "--secure", "--driver", "avatar", "--out", str(run))
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads(r.stdout.strip().splitlines()[-1])
+    assert s["trials_completed"] == 3, s
+    assert s["commands_checked"] > 1000 and s["limit_violations"] == 0, s
+    assert "connected" in (run / "router.log").read_text()
 
 
 def test_secure_argv_swaps_the_endpoints_for_the_config() -> None:

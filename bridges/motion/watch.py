@@ -25,8 +25,16 @@ class CommandWatch:
     (limits, and separation from ``human``'s tracked hand), in the demo's process."""
 
     def __init__(
-        self, table: str, config_path: Path | None, port: int, agent: str = "papac", human: str = "human"
+        self,
+        table: str,
+        config_path: Path | None,
+        port: int,
+        agent: str = "papac",
+        human: str = "human",
+        zenoh_config: Path | None = None,
     ) -> None:
+        """``port``: the loopback port the table's task (or router) listens on;
+        ``zenoh_config``: a client config to open instead (a secure table's certificate)."""
         mc = load_toml(MotionConfig, config_path)
         lim, sep = mc.limits, mc.separation
         self.checker = StreamChecker(
@@ -37,7 +45,10 @@ class CommandWatch:
             min_separation=sep.intrusion_distance_m + sep.human_uncertainty_m + sep.robot_uncertainty_m,
         )
         self.lock = threading.Lock()
-        self.session = open_session(connect=[f"tcp/127.0.0.1:{port}"], listen=["tcp/127.0.0.1:0"])
+        if zenoh_config is not None:
+            self.session = open_session(str(zenoh_config))
+        else:
+            self.session = open_session(connect=[f"tcp/127.0.0.1:{port}"], listen=["tcp/127.0.0.1:0"])
 
         def on_cmd(sample) -> None:
             try:

@@ -21,6 +21,8 @@ from papac_net.supervisor import Child, papac_argv
 
 #: The experimenter's certificate, issued beside the demo's nodes for ``papac ctl``.
 CTL = NodeId("demo", "ctl")
+#: The demo's own listener (the motion bridge's command watch): it only subscribes.
+WATCH = NodeId("viewer", "watch")
 
 
 def certs_dir() -> Path:
@@ -33,6 +35,11 @@ def certs_dir() -> Path:
 def ctl_config(certs: Path) -> Path:
     """The experimenter's client config in ``certs`` (``papac ctl --zenoh-config``)."""
     return certs / f"{CTL.cn}.json5"
+
+
+def watch_config(certs: Path) -> Path:
+    """The demo's own client config in ``certs``, for the sessions it opens itself."""
+    return certs / f"{WATCH.cn}.json5"
 
 
 #: The options a node's plain command line uses for its endpoints (each takes a value).
@@ -67,7 +74,7 @@ def secure_children(
     mine = [nodes[ch.name] for ch in children]
     certs.mkdir(mode=0o700)
     try:
-        certs_cli.issue_all(certs, [*mine, CTL], table, port, [])
+        certs_cli.issue_all(certs, [*mine, CTL, WATCH], table, port, [])
     finally:
         shutil.rmtree(certs / CA_KEY_DIR, ignore_errors=True)
     router = Child(
