@@ -38,6 +38,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from bridges.motion.drivers.base import JointDriver, JointLimits
+from bridges.motion.joint_smoother import JointSmoother
 from bridges.motion.limits import MotionLimits
 from bridges.motion.separation import HumanVelocityFilter, SeparationConfig, SeparationMonitor, SsmState
 from bridges.motion.smoother import Smoother
@@ -143,14 +145,17 @@ class Command:
     ``p`` (m), ``v`` (m/s), ``a`` (m/s^2): the commanded hand state at the end of this
     period (ruckig's output), table frame; send it to the driver.  ``mode``: see
     ``Mode``.  ``v_scale``: the velocity-limit scale applied, 0 while stopped, 1 in
-    solo mode.  ``separation_m``: distance from the commanded hand (at the start of the
-    period, the state the monitor judged) to the human sample used; inf when no usable
+    solo mode.  ``separation_m``: distance from the tool point the monitor judged (at the
+    start of the period: the commanded one, or the measured one where that is nearer the
+    human) to the human sample used; inf when no usable
     sample exists (none yet, or older than ``tracker_timeout_s``).  ``s_p_m``: the
     protective separation distance S_p the monitor required; inf when it had no usable
     human sample (no distance would do), 0.0 in solo mode (nothing is required).
     ``held``: the bridge is holding the hand back from the agent's setpoint: a stop
     (protective or watchdog), or SLOWED with the command more than ``held_lag_m`` from
-    the setpoint.  ``reason``: a short human-readable why, for logs.
+    the setpoint.  ``reason``: a short human-readable why, for logs.  ``joints``: with
+    joint-space smoothing, the joint command (q rad, qd rad/s, qdd rad/s^2) whose forward
+    kinematics ``p``, ``v``, ``a`` are; None with Cartesian smoothing.
     """
 
     p: Vec3
@@ -162,6 +167,7 @@ class Command:
     s_p_m: float
     held: bool
     reason: str
+    joints: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
 
 
 class BridgeCore:
@@ -170,12 +176,21 @@ class BridgeCore:
     ``limits``: the hand's motion limits.  ``ssm``: separation-monitor parameters; its
     ``loop_period_s`` must equal ``1 / cfg.rate_hz`` (the monitor's reaction time and its
     resume hold count periods).  ``start_p`` (m, table frame): where the hand is now, at
-    rest (the driver's measured pose); it may lie outside the workspace.  Raises
-    ValueError for inconsistent arguments; nothing after construction raises.
+    rest (the driver's measured pose); it may lie outside the workspace.  ``arm``: a
+    driver with the joint-space capability (``JointDriver``): then the smoother works in
+    its joint space (``JointSmoother``, from the arm's measured joints, ``start_p`` unused)
+    and ``limits`` bound only the setpoints (jump test, target velocity); None: Cartesian
+    smoothing within ``limits``.  Raises ValueError for inconsistent arguments; nothing
+    after construction raises.
     """
 
     def __init__(
-        self, limits: MotionLimits, ssm: SeparationConfig, cfg: BridgeConfig, start_p: Sequence[float]
+        self,
+        limits: MotionLimits,
+        ssm: SeparationConfig,
+        cfg: BridgeConfig,
+        start_p: Sequence[float],
+        arm: JointDriver | None = None,
     ) -> None:
         dt = cfg.dt
         if abs(ssm.loop_period_s - dt) > 1e-9 * dt:
@@ -188,8 +203,13 @@ class BridgeCore:
             raise ValueError(f"start_p must be 3 finite numbers (m), got {start_p!r}")
         self._limits = limits
         self._cfg = cfg
-        self._smoother = Smoother(limits, dt)
-        self._smoother.reset(p0)
+        self._smoother: Smoother | JointSmoother
+        if arm is not None:
+            self._smoother = JointSmoother(arm, dt)
+            p0 = self._smoother.state.p
+        else:
+            self._smoother = Smoother(limits, dt)
+            self._smoother.reset(p0)
         # Starts in PROTECTIVE_STOP: with a human required, motion begins only after the
         # separation has been clear for resume_hold_s.
         self._monitor = SeparationMonitor(ssm, limits)
@@ -240,7 +260,7 @@ class BridgeCore:
         self._min_margin = math.inf
         self._last_error: str | None = None
         z = (0.0, 0.0, 0.0)
-        self._last = Command(p0, z, z, Mode.WATCHDOG_STOP, 0.0, math.inf, math.inf, True, "not started")
+        self._last = Command(p0, z, z, Mode.WATCHDOG_STOP, 0.0, math.inf, math.inf, True, "not started", self._joints())
 
     # ----------------------------------------------------------------- read-only views
 
@@ -256,6 +276,12 @@ class BridgeCore:
     def dt(self) -> float:
         """Control period (s)."""
         return self._cfg.dt
+
+    @property
+    def joint_limits(self) -> JointLimits | None:
+        """The arm's joint limits with joint-space smoothing, else None."""
+        sm = self._smoother
+        return sm.joint_limits if isinstance(sm, JointSmoother) else None
 
     @property
     def last_command(self) -> Command:
@@ -297,8 +323,11 @@ class BridgeCore:
 
     # ----------------------------------------------------------------- inputs
 
-    def reset(self, p: Sequence[float]) -> None:
+    def reset(self, p: Sequence[float], arm: JointDriver | None = None) -> None:
         """Re-seat the hand at rest at ``p`` (m), e.g. a new driver's measured pose after a side change.
+
+        With joint-space smoothing, ``arm`` is the new driver (its measured joints are the
+        new start, ``p`` is then unused) or None to re-seat the joints by IK of ``p``.
 
         Forgets the accepted setpoint and any far stream being watched: the next valid
         setpoint is accepted like the first (no jump test against the old side's), and
@@ -310,12 +339,18 @@ class BridgeCore:
         p0 = as_vec3(p)
         if p0 is None or not is_finite3(p0):
             raise ValueError(f"p must be 3 finite numbers (m), got {p!r}")
-        self._smoother.reset(p0)
+        sm = self._smoother
+        if isinstance(sm, JointSmoother) and arm is not None:
+            sm.reset_joints(arm.joints(), arm)
+            p0 = sm.state.p
+        else:
+            sm.reset(p0)
+            p0 = sm.state.p
         self._sp_p, self._sp_v, self._sp_t = None, (0.0, 0.0, 0.0), -math.inf
         self._cand = None
         self._was_watchdog, self._was_wall = True, False  # waiting for the first setpoint is not an event
         z = (0.0, 0.0, 0.0)
-        self._last = Command(p0, z, z, Mode.WATCHDOG_STOP, 0.0, math.inf, math.inf, True, "reset")
+        self._last = Command(p0, z, z, Mode.WATCHDOG_STOP, 0.0, math.inf, math.inf, True, "reset", self._joints())
 
     def offer_setpoint(self, now: float, p: Sequence[float], v: Sequence[float] = (0.0, 0.0, 0.0)) -> bool:
         """Offer an agent setpoint: position ``p`` (m) and velocity ``v`` (m/s), arrived at ``now`` (s).
@@ -353,10 +388,15 @@ class BridgeCore:
 
     # ----------------------------------------------------------------- the period
 
-    def step(self, now: float) -> Command:
-        """Run one control period at time ``now`` (s, monotonic); return the command for it."""
+    def step(self, now: float, actual: Sequence[float] | None = None) -> Command:
+        """Run one control period at time ``now`` (s, monotonic); return the command for it.
+
+        ``actual`` (m, table frame): the driver's measured tool point, if it has one; the
+        separation monitor then judges whichever of it and the commanded tool point is
+        nearer the human (an arm lagging its command is not where the command says).
+        """
         try:
-            cmd = self._step(float(now))
+            cmd = self._step(float(now), actual)
         except Exception as exc:  # noqa: BLE001 - the loop must get a command, and the safe one is a stop
             self._counters["step_errors"] += 1
             self._last_error = f"step: {type(exc).__name__}: {exc}"
@@ -475,7 +515,11 @@ class BridgeCore:
                 return True
         return False
 
-    def _step(self, now: float) -> Command:
+    def _joints(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None:
+        sm = self._smoother
+        return sm.joint_state if isinstance(sm, JointSmoother) else None
+
+    def _step(self, now: float, actual: Sequence[float] | None) -> Command:
         cfg, sm, c = self._cfg, self._smoother, self._counters
         p, v, _ = sm.state
         stop = sm.stopping()
@@ -492,7 +536,15 @@ class BridgeCore:
             since = now - self._h_t
             if -CLOCK_SLACK_S <= since and since + cfg.tracker_latency_s <= cfg.tracker_timeout_s:
                 human_p, human_v, age = self._h_p, self._filter.velocity, max(since, 0.0) + cfg.tracker_latency_s
-            d = self._monitor.step(p, v, human_p, human_v, age, stop.time_s, stop.distance_m)
+            judged = p
+            if human_p is not None and actual is not None:
+                x = as_vec3(actual)
+                # The worse of the two: the measured tool point where it is nearer the human.
+                # It follows the command (within the tracking error, in Z_r), so the
+                # commanded velocity and stop (T_s, B_s) are its own too.
+                if x is not None and is_finite3(x) and math.dist(x, human_p) < math.dist(p, human_p):
+                    judged = x
+            d = self._monitor.step(judged, v, human_p, human_v, age, stop.time_s, stop.distance_m)
             ssm_state, v_scale, why = d.state, d.v_scale, d.reason
             sep = d.separation_m if math.isfinite(d.separation_m) else math.inf
             s_p = d.protective_distance_m if math.isfinite(d.protective_distance_m) else math.inf
@@ -521,14 +573,16 @@ class BridgeCore:
                     else "the stop point would leave the workspace"
                 )
             out = sm.brake()
-            return Command(out.p, out.v, out.a, mode, 0.0, sep, s_p, True, why)
+            return Command(out.p, out.v, out.a, mode, 0.0, sep, s_p, True, why, self._joints())
         assert self._sp_p is not None  # fresh => a setpoint was accepted (and under -O, step() would catch it)
         out = sm.step(self._sp_p, self._sp_v, v_scale)
         if ssm_state is SsmState.SLOWED:
             sp = self._sp_p
             lag = math.sqrt((out.p[0] - sp[0]) ** 2 + (out.p[1] - sp[1]) ** 2 + (out.p[2] - sp[2]) ** 2)
-            return Command(out.p, out.v, out.a, Mode.SLOWED, v_scale, sep, s_p, lag > cfg.held_lag_m, why)
-        return Command(out.p, out.v, out.a, Mode.TRACKING, v_scale, sep, s_p, False, why)
+            return Command(
+                out.p, out.v, out.a, Mode.SLOWED, v_scale, sep, s_p, lag > cfg.held_lag_m, why, self._joints()
+            )
+        return Command(out.p, out.v, out.a, Mode.TRACKING, v_scale, sep, s_p, False, why, self._joints())
 
     def _emergency_stop(self) -> Command:
         """The answer to an unexpected failure inside step: brake, or at worst repeat the state."""
@@ -538,5 +592,14 @@ class BridgeCore:
             self._last_error = f"{self._last_error}; brake: {type(exc).__name__}: {exc}"
             out = self._smoother.state
         return Command(
-            out.p, out.v, out.a, Mode.WATCHDOG_STOP, 0.0, math.inf, math.inf, True, "internal error: braking"
+            out.p,
+            out.v,
+            out.a,
+            Mode.WATCHDOG_STOP,
+            0.0,
+            math.inf,
+            math.inf,
+            True,
+            "internal error: braking",
+            self._joints(),
         )

@@ -6,6 +6,13 @@ It is fed what anyone on the network sees: ``bridge/<id>/command`` samples (with
 seq, one per control period) and ``tracker/<actor>/hand`` samples.  Jerk is the finite
 difference of consecutive commanded accelerations over the control period; pairs with a
 seq gap (a lost sample) are skipped, not guessed.
+
+With joint-space smoothing (an arm driver) a command carries its joint command, and the
+limits in force are the arm's joint limits, which the bridge's state announces
+(``joint_limits``, :meth:`StreamChecker.joint_limits`): such a sample is checked per
+joint (velocity, acceleration, jerk), not against the Cartesian limits its tool point's
+motion was never planned within.  Until the joint limits are known its limits are not
+checked (counted in ``unchecked``); the separation rule applies to every sample.
 """
 
 from __future__ import annotations
@@ -33,16 +40,62 @@ class StreamChecker:
     separation_violations: int = 0
     min_separation_seen: float = math.inf
     worst: dict[str, float] = field(default_factory=lambda: {"v": 0.0, "a": 0.0, "j": 0.0})
+    unchecked: int = 0
     _last: tuple[int, Vec3] | None = None
     _human: Vec3 | None = None
+    _joint_limits: dict[str, tuple[float, float, float]] | None = None
+    _last_joint: tuple[int, dict[str, float]] | None = None
+
+    def joint_limits(self, limits: dict[str, tuple[float, float, float]]) -> None:
+        """The arm's joint limits: per joint name (velocity rad/s, acceleration rad/s^2, jerk rad/s^3),
+        the braking ones where higher."""
+        self._joint_limits = {k: (float(v[0]), float(v[1]), float(v[2])) for k, v in limits.items()}
 
     def human(self, p: Vec3) -> None:
         """The latest human hand sample (m, table frame)."""
         self._human = p
 
-    def command(self, seq: int, p: Vec3, v: Vec3, a: Vec3) -> None:
-        """One published command sample."""
+    def command(self, seq: int, p: Vec3, v: Vec3, a: Vec3, joints: dict | None = None) -> None:
+        """One published command sample; ``joints`` its joint command, per joint name
+        (q rad, qd rad/s, qdd rad/s^2), if it has one."""
         self.samples += 1
+        if joints is not None:
+            self._check_joints(seq, joints)
+        else:
+            self._check_cartesian(seq, v, a)
+        h = self._human
+        if h is not None:
+            sep = math.dist(p, h)
+            self.min_separation_seen = min(self.min_separation_seen, sep)
+            if sep <= self.min_separation and math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) > self.rest_speed:
+                self.separation_violations += 1
+
+    def _check_joints(self, seq: int, joints: dict) -> None:
+        lim = self._joint_limits
+        if lim is None or set(joints) != set(lim):
+            self.unchecked += 1
+            self._last_joint = None
+            return
+        bad = False
+        qdd = {}
+        for name, (v_max, a_max, _) in lim.items():
+            _, qd, acc = joints[name]
+            rv, ra = abs(qd) / v_max, abs(acc) / a_max
+            self.worst["v"], self.worst["a"] = max(self.worst["v"], rv), max(self.worst["a"], ra)
+            bad |= rv > 1 + self.rel_tol or ra > 1 + self.rel_tol
+            qdd[name] = acc
+        last = self._last_joint
+        if last is not None and seq == last[0] + 1:
+            self.pairs += 1
+            for name, (_, _, j_max) in lim.items():
+                rj = abs(qdd[name] - last[1][name]) / self.dt / j_max
+                self.worst["j"] = max(self.worst["j"], rj)
+                bad |= rj > 1 + self.rel_tol
+        self._last_joint = (seq, qdd)
+        if bad:
+            self.limit_violations += 1
+
+    def _check_cartesian(self, seq: int, v: Vec3, a: Vec3) -> None:
         bad = False
         for i in range(3):
             rv, ra = abs(v[i]) / self.v_max[i], abs(a[i]) / self.a_max[i]
@@ -58,9 +111,3 @@ class StreamChecker:
         self._last = (seq, a)
         if bad:
             self.limit_violations += 1
-        h = self._human
-        if h is not None:
-            sep = math.dist(p, h)
-            self.min_separation_seen = min(self.min_separation_seen, sep)
-            if sep <= self.min_separation and math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) > self.rest_speed:
-                self.separation_violations += 1

@@ -32,7 +32,7 @@ from typing import Any
 
 from bridges.motion.bench import percentile
 from bridges.motion.bridge import BridgeCore, Command, Mode
-from bridges.motion.drivers.base import Driver, DriverError
+from bridges.motion.drivers.base import Driver, DriverError, JointDriver
 from bridges.motion.vec import Vec3
 from papac_net import plugins
 from papac_net.argtypes import float_in, identifier, input_file, int_in, output_file
@@ -66,6 +66,13 @@ def add_args(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="an option for the driver plug-in (e.g. a robot's address), repeatable",
+    )
+    p.add_argument(
+        "--arm",
+        type=identifier,
+        default=None,
+        help="which arm a simulated-arm driver simulates (sim-arm: ur5e, the default, or panda); "
+        "the same as --driver-option arm=NAME",
     )
     p.add_argument(
         "--rate", type=float_in(10, 2000), default=None, help="control rate (Hz, 10..2000; default from config, 1000)"
@@ -170,6 +177,8 @@ class MotionLoop:
         self.tracking = array("d")  # m, |command - actual| each period
         self.step_cost = array("d")  # s of loop work each period
         self.sp_latency = array("d")  # s, setpoint arrival -> the command computed from it, published
+        self.sp_gaps = array("d")  # s between consecutive accepted setpoints' arrivals (subscriber side)
+        self.last_actual: Vec3 | None = None  # the driver's measured tool point after the last period
 
     @property
     def relocating(self) -> bool:
@@ -209,7 +218,9 @@ class MotionLoop:
         self.driver.stop()
         self.driver = self._new_driver(self.side)
         self.driver.start()
-        self.core.reset(self.driver.actual())
+        joint = isinstance(self.driver, JointDriver) and self.core.joint_limits is not None
+        self.core.reset(self.driver.actual(), arm=self.driver if joint else None)
+        self.last_actual = None
         self.relocations += 1
         return True
 
@@ -219,15 +230,24 @@ class MotionLoop:
             new_side = self.view.sides.get(self.me)
             if self.begin_side_change(new_side):
                 self.log.info("side change to %s: stopping to relocate", new_side)
-            cmd = self.core.step(now)
+            cmd = self.core.step(now, self.last_actual)
             if self.relocate_if_at_rest(cmd):
                 self.log.info("relocated to side %s", self.side)
             arrived, self.arrival["new"] = self.arrival["new"], None
         driver = self.driver
-        driver.command(cmd.p, cmd.v, cmd.a)
+        joints = cmd.joints
+        if joints is not None:
+            driver.command_joints(*joints)  # type: ignore[attr-defined]  # a JointDriver: the core smooths its joints
+        else:
+            driver.command(cmd.p, cmd.v, cmd.a)
         actual = driver.actual()
+        self.last_actual = actual
         self.tracking.append(math.dist(cmd.p, actual))
-        self.cmd_out.send(p=list(cmd.p), vel=list(cmd.v), acc=list(cmd.a))
+        if joints is None:
+            self.cmd_out.send(p=list(cmd.p), vel=list(cmd.v), acc=list(cmd.a))
+        else:
+            q, qd, qdd = joints
+            self.cmd_out.send(p=list(cmd.p), vel=list(cmd.v), acc=list(cmd.a), joints={"q": q, "qd": qd, "qdd": qdd})
         if arrived is not None:
             self.sp_latency.append(time.monotonic() - arrived)
         self.n += 1
@@ -242,7 +262,19 @@ class MotionLoop:
     def _publish_state(self, now: float, cmd: Command) -> None:
         sep = cmd.separation_m if math.isfinite(cmd.separation_m) else 1000.0
         ko = self.driver.keep_out
+        jl = self.core.joint_limits
+        extra = {}
+        if jl is not None:
+            extra["joint_limits"] = {
+                name: [
+                    jl.max_velocity[i],
+                    max(jl.max_acceleration[i], jl.brake_acceleration[i]),
+                    max(jl.max_jerk[i], jl.brake_jerk[i]),
+                ]
+                for i, name in enumerate(self.driver.joint_names)  # type: ignore[attr-defined]
+            }
         self.state_out.send(
+            **extra,
             mode=str(cmd.mode),
             separation_m=min(sep, 1000.0),
             s_p_m=min(cmd.s_p_m, 1000.0),
@@ -270,6 +302,9 @@ class MotionLoop:
             "loop_work_p99_us": percentile(self.step_cost, 99) * 1e6,
             "setpoint_to_command_p50_ms": percentile(self.sp_latency, 50) * 1e3,
             "setpoint_to_command_p99_ms": percentile(self.sp_latency, 99) * 1e3,
+            "setpoint_gap_p99_ms": percentile(self.sp_gaps, 99) * 1e3,
+            "setpoint_gap_max_ms": max(self.sp_gaps, default=math.nan) * 1e3,
+            "setpoint_gaps_over_100ms": sum(1 for g in self.sp_gaps if g > 0.1),
             "tracking_error_p99_m": percentile(self.tracking, 99),
             "tracking_error_max_m": max(self.tracking, default=math.nan),
             "counters": self.counters(),
@@ -290,11 +325,14 @@ def run(args: argparse.Namespace) -> int:
         )
     rate = cfg.bridge.rate_hz
     period = 1.0 / rate
+    options = dict(args.driver_option)
+    if args.arm is not None:
+        if options.get("arm", args.arm) != args.arm:
+            raise SystemExit(f"error: --arm {args.arm} and --driver-option arm={options['arm']} disagree")
+        options["arm"] = args.arm
     layout = load_task_config(args.layout).layout
     try:  # a driver that cannot start (bad option, arm unreachable) ends here, by name, before the network
-        first_driver = make_driver(
-            args.driver, "A", (*layout.side("A").rest_centre, 0.0), period, dict(args.driver_option)
-        )
+        first_driver = make_driver(args.driver, "A", (*layout.side("A").rest_centre, 0.0), period, options)
         first_driver.start()
     except (ValueError, OSError, DriverError) as e:
         raise SystemExit(f"error: --driver {args.driver}: {e}") from None
@@ -306,11 +344,14 @@ def run(args: argparse.Namespace) -> int:
         return (*layout.side(side).rest_centre, 0.0)
 
     def new_driver(side: str) -> Driver:
-        return make_driver(args.driver, side, rest_start(side), period, dict(args.driver_option))
+        return make_driver(args.driver, side, rest_start(side), period, options)
 
     side = "A"
-    core = BridgeCore(cfg.limits, cfg.separation, cfg.bridge, rest_start(side))
     driver = first_driver
+    # An arm with the joint-space capability gets commands it can follow: the core
+    # smooths its joints (docs/drivers.md); any other driver gets Cartesian smoothing.
+    arm = driver if isinstance(driver, JointDriver) else None
+    core = BridgeCore(cfg.limits, cfg.separation, cfg.bridge, rest_start(side), arm=arm)
     outboxes = (
         node.outbox(c.Kind.BRIDGE_COMMAND, c.bridge_command_key(table, me)),
         node.outbox(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me)),
@@ -322,13 +363,19 @@ def run(args: argparse.Namespace) -> int:
     lock, arrival = loop.lock, loop.arrival
 
     # The subscribers only hand the decoded messages over, under the loop's lock.
+    last_arrival = [math.nan]
+
     def on_setpoint(key: str, msg: Any) -> None:
         now = time.monotonic()
         with lock:
             if loop.relocating:
                 return  # braking to rest before the robot changes sides: no new targets
-            if core.offer_setpoint(now, msg.p, msg.vel) and arrival["new"] is None:
-                arrival["new"] = now
+            if core.offer_setpoint(now, msg.p, msg.vel):
+                if math.isfinite(last_arrival[0]):
+                    loop.sp_gaps.append(now - last_arrival[0])
+                last_arrival[0] = now
+                if arrival["new"] is None:
+                    arrival["new"] = now
 
     def on_human(key: str, msg: Any) -> None:
         with lock:

@@ -44,8 +44,19 @@ class CommandWatch:
                 m = decode(c.Kind.BRIDGE_COMMAND, sample.payload.to_bytes())
             except WireError:
                 return
+            joints = getattr(m, "joints", None)
             with self.lock:
-                self.checker.command(m.seq, m.p, m.vel, m.acc)
+                self.checker.command(m.seq, m.p, m.vel, m.acc, joints if isinstance(joints, dict) else None)
+
+        def on_state(sample) -> None:
+            try:
+                m = decode(c.Kind.BRIDGE_STATE, sample.payload.to_bytes())
+            except WireError:
+                return
+            jl = getattr(m, "joint_limits", None)
+            if isinstance(jl, dict):
+                with self.lock:
+                    self.checker.joint_limits(jl)
 
         def on_human(sample) -> None:
             try:
@@ -58,6 +69,7 @@ class CommandWatch:
         self.subs = [
             self.session.declare_subscriber(c.bridge_command_key(table, agent), on_cmd),
             self.session.declare_subscriber(c.tracker_hand_key(table, human), on_human),
+            self.session.declare_subscriber(c.bridge_state_key(table, agent), on_state),
         ]
 
     def close(self) -> None:
@@ -73,7 +85,7 @@ def bridge_summary(run_dir: Path, watch: CommandWatch) -> dict[str, object]:
         "min_separation_m": ck.min_separation_seen if math.isfinite(ck.min_separation_seen) else None,
         "limit_violations": ck.limit_violations,
         "separation_violations": ck.separation_violations,
-        "commands_checked": ck.samples,
+        "commands_checked": ck.samples - ck.unchecked,
         "worst_limit_ratio": {k: round(v, 4) for k, v in ck.worst.items()},
     }
     stats_path = run_dir / "bridge-stats.json"
@@ -82,6 +94,9 @@ def bridge_summary(run_dir: Path, watch: CommandWatch) -> dict[str, object]:
     out["protective_stops"] = counters.get("protective_stops")
     out["watchdog_stops"] = counters.get("watchdog_stops")
     out["tracking_error_p99_m"] = stats.get("tracking_error_p99_m")
+    out["tracking_error_max_m"] = stats.get("tracking_error_max_m")
+    out["setpoint_gaps_over_100ms"] = stats.get("setpoint_gaps_over_100ms")
+    out["setpoint_gap_max_ms"] = stats.get("setpoint_gap_max_ms")
     out["bridge_loop"] = {
         k: stats.get(k) for k in ("period_p50_ms", "period_p99_ms", "period_max_ms", "jitter_p99_ms", "missed_share")
     }

@@ -439,6 +439,13 @@ REGISTRY: dict[Kind, KeySpec] = {
                     "(papac_net/model/keepout.py); absent for a driver with no body (the avatar)",
                     required=False,
                 ),
+                Field(
+                    "joint_limits",
+                    MapOf(Text(32), Vec(3, 1e5, ""), 16),
+                    "with joint-space smoothing: per joint name, the limits its commands keep, [velocity rad/s, "
+                    "acceleration rad/s^2, jerk rad/s^3] (the braking ones where higher); absent otherwise",
+                    required=False,
+                ),
             ),
             max_bytes=LARGE_MAX_BYTES,
         ),
@@ -453,6 +460,13 @@ REGISTRY: dict[Kind, KeySpec] = {
                 Field("p", _pos(), "commanded position [x, y, z]"),
                 Field("vel", VEL, "commanded velocity [vx, vy, vz]"),
                 Field("acc", ACC, "commanded acceleration [ax, ay, az]"),
+                Field(
+                    "joints",
+                    MapOf(Text(32), Vec(3, 1e5, ""), 16),
+                    "with joint-space smoothing (an arm driver): per joint name, [q rad, qd rad/s, qdd rad/s^2] "
+                    "of the joint command whose forward kinematics p, vel and acc are",
+                    required=False,
+                ),
             ),
         ),
         KeySpec(

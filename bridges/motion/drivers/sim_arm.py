@@ -39,7 +39,8 @@ from typing import Literal
 import mujoco
 import numpy as np
 
-from bridges.motion.drivers.base import DriverError, Vec3, check_vec3
+from bridges.motion.drivers.base import DriverError, JointLimits, Vec3, check_vec3
+from bridges.motion.drivers.mjarm import MujocoJointArm
 from papac_net.model.keepout import KeepOut
 
 MODEL_PATH = Path(__file__).with_name("sim_arm.xml")
@@ -75,6 +76,12 @@ About half of what the torque limits give each joint with the arm stretched (150
 ~3.5 kg m^2 for pan and lift, 28 N m on ~0.15 kg m^2 for the wrists), so the physical
 arm can follow the reference: it never has to catch up faster than the speed limit.
 """
+JOINT_JERK_LIMIT = np.array([600.0, 600.0, 1000.0, 1600.0, 1600.0, 1600.0])
+"""Joint-jerk limits (rad/s^3) of the bridge's joint-space stops: design (UR publishes none),
+each joint's acceleration limit reached in 25 ms."""
+NORMAL_SHARE = 0.8
+"""The bridge's normal joint acceleration and jerk limits are this share of the braking ones
+(the data-sheet figures above), so that a stop can always be harder than the motion it ends."""
 KEEP_OUT_RADIUS = 0.15
 """Setpoints closer than this (m) to the base's vertical axis are pushed out to it.
 
@@ -114,8 +121,33 @@ def default_base_pose(side: Literal["A", "B"]) -> tuple[float, float, float]:
     raise ValueError(f"side: expected 'A' or 'B', got {side!r}")
 
 
-class SimArm:
-    """Simulated UR5e-like arm on the table, following Cartesian tool-point setpoints.
+def ur5e_joint_limits(lower: Sequence[float], upper: Sequence[float], tool_length: float) -> JointLimits:
+    """The UR5e's joint limits for the bridge's joint-space smoothing (rad, rad/s, rad/s^2, rad/s^3).
+
+    Speed: UR5e data sheet, 180 deg/s every joint.  Braking acceleration: about half what
+    the torque limits give each joint with the arm stretched (``JOINT_ACCEL_LIMIT``);
+    braking jerk: ``JOINT_JERK_LIMIT``; normal limits ``NORMAL_SHARE`` of those.  Reach
+    (m, per joint, a bound on the distance from its axis to the tool point): the link
+    lengths beyond the joint summed.
+    """
+    beyond = [abs(A2) + abs(A3) + D4 + D5 + D6, abs(A2) + abs(A3) + D4 + D5 + D6, abs(A3) + D4 + D5 + D6, D4 + D5 + D6]
+    reach = [r + tool_length for r in beyond] + [D5 + D6 + tool_length, 0.01]  # wrist 3: the tool is on its axis
+    return JointLimits(
+        lower=tuple(float(x) + _LIMIT_MARGIN for x in lower),
+        upper=tuple(float(x) - _LIMIT_MARGIN for x in upper),
+        max_velocity=tuple(JOINT_SPEED_LIMIT.tolist()),
+        max_acceleration=tuple((NORMAL_SHARE * JOINT_ACCEL_LIMIT).tolist()),
+        max_jerk=tuple((NORMAL_SHARE * JOINT_JERK_LIMIT).tolist()),
+        brake_acceleration=tuple(JOINT_ACCEL_LIMIT.tolist()),
+        brake_jerk=tuple(JOINT_JERK_LIMIT.tolist()),
+        reach=tuple(reach),
+    )
+
+
+class SimArm(MujocoJointArm):
+    """Simulated UR5e-like arm on the table, following Cartesian tool-point setpoints
+    (``command``) or the bridge's joint trajectory (``command_joints``, the joint-space
+    capability of ``JointDriver``).
 
     ``side``: which edge the arm is mounted at ("A" or "B"); sets the default base pose
     and start point (side B mirrors side A).  ``period_s``: control period and physics
@@ -186,6 +218,9 @@ class SimArm:
         d.ctrl[:] = self._q_ref
         mujoco.mj_forward(m, d)
         self._running = False
+        self.arm = "ur5e"
+        self.joint_limits = ur5e_joint_limits(m.jnt_range[:, 0], m.jnt_range[:, 1], self.tool_length)
+        self._init_joint_space()
 
     # -- Driver interface -----------------------------------------------------------
 
@@ -221,6 +256,16 @@ class SimArm:
     def stop(self) -> None:
         """Stop following commands; the servo keeps holding the last reference.  Idempotent."""
         self._running = False
+
+    # -- joint-space capability (JointDriver) -----------------------------------------
+
+    def ik(self, p: Sequence[float], near_q: Sequence[float]) -> tuple[float, ...]:
+        """Closed-form tool-down IK (``_goal``): joints (rad) for tool point ``p`` (m), nearest ``near_q``."""
+        return tuple(self._goal(check_vec3("p", p), [float(x) for x in near_q]))
+
+    def _joint_commanded(self, q: list[float], qd: list[float]) -> None:
+        # A Cartesian command after joint commands continues from where the joints are.
+        self._q_ref, self._v_ref, self._goal_prev = q, qd, q
 
     # -- simulation extras (not part of the Driver interface) -------------------------
 
@@ -329,8 +374,20 @@ class SimArm:
         return goal
 
 
-def make(side: str, start: tuple[float, float, float], period_s: float, options: dict[str, str]) -> SimArm:
-    """The ``papac.drivers`` plug-in ``sim-arm`` (no options)."""
-    if options:
-        raise ValueError(f"the sim-arm driver takes no options, got {sorted(options)}")
-    return SimArm(side=side, period_s=period_s, start=start)
+ARMS = ("ur5e", "panda")
+"""The simulated arms ``make`` builds (option ``arm``): the UR5e here, the Panda in sim_panda.py."""
+
+
+def make(side: str, start: tuple[float, float, float], period_s: float, options: dict[str, str]):
+    """The ``papac.drivers`` plug-in ``sim-arm``; option ``arm=ur5e`` (default) or ``arm=panda``."""
+    unknown = set(options) - {"arm"}
+    if unknown:
+        raise ValueError(f"the sim-arm driver takes only arm={'|'.join(ARMS)}, got {sorted(unknown)}")
+    arm = options.get("arm", "ur5e")
+    if arm == "ur5e":
+        return SimArm(side=side, period_s=period_s, start=start)
+    if arm == "panda":
+        from bridges.motion.drivers.sim_panda import SimPanda
+
+        return SimPanda(side=side, period_s=period_s, start=start)
+    raise ValueError(f"arm: expected one of {', '.join(ARMS)}, got {arm!r}")
