@@ -125,6 +125,14 @@ class BridgeConfig:
         "positive",
         "while SLOWED, held is reported once the command lags the setpoint by more than this",
     )
+    joint_stop_slack_m: float = param(
+        0.01,
+        "m",
+        "design; joint-space stops measured to bow up to 9 mm",
+        "nonneg",
+        "with joint-space smoothing, a stop may end this far outside the workspace before the workspace guard"
+        " brakes: a joint-space stop's tool path bows off the straight line by millimetres",
+    )
     require_human: bool = param(
         True, "", "deployment", "any", "false: solo mode, track without SSM until a human sample first arrives"
     )
@@ -423,6 +431,18 @@ class BridgeCore:
             or abs(p[2] - ref_p[2]) > vmax[2] * elapsed + slack
         )
 
+    def _near_hand(self, p: Vec3) -> bool:
+        """Whether ``p`` is within twice ``jump_slack_m`` of the commanded hand on every axis.
+
+        Such a setpoint is no jump whatever the last accepted one was: it asks for no
+        motion to speak of.  It is what an agent sends when it re-anchors to the hand the
+        bridge held back or an arm's limits slowed (``hand/<id>/actual`` is the commanded
+        tool point to within the tracking error, plus its motion during the publishing
+        latency); refusing it as a jump would starve the watchdog for ``rebase_after_s``.
+        """
+        h, slack = self._smoother.state.p, self._cfg.jump_slack_m * 2.0
+        return abs(p[0] - h[0]) <= slack and abs(p[1] - h[1]) <= slack and abs(p[2] - h[2]) <= slack
+
     def _offer_setpoint(self, now: float, p: Any, v: Any) -> bool:
         p3, v3 = as_vec3(p), as_vec3(v)
         try:
@@ -436,7 +456,7 @@ class BridgeCore:
         lo, hi = self._lo, self._hi
         if not (lo[0] <= p3[0] <= hi[0] and lo[1] <= p3[1] <= hi[1] and lo[2] <= p3[2] <= hi[2]):
             return self._reject("rejected_workspace")
-        if self._sp_p is not None and self._jump(self._sp_p, self._sp_t, p3, t):
+        if self._sp_p is not None and self._jump(self._sp_p, self._sp_t, p3, t) and not self._near_hand(p3):
             cand = self._cand
             if cand is not None and not self._jump(cand[1], cand[2], p3, t):
                 cand = (cand[0], p3, t)
@@ -509,9 +529,12 @@ class BridgeCore:
         outside the box move back in instead of being braked forever.
         """
         lo, hi = self._lo, self._hi
+        # The joint-space slack is off the wall, not off the hand: measured from the hand
+        # it would let each brake-and-go cycle ratchet the hand that much further out.
+        slack = self._cfg.joint_stop_slack_m if self.joint_limits is not None else 0.0
         for i in range(3):
             s = stop_point[i]
-            if s > max(hi[i], p[i]) + _WALL_EPS or s < min(lo[i], p[i]) - _WALL_EPS:
+            if s > max(hi[i] + slack, p[i]) + _WALL_EPS or s < min(lo[i] - slack, p[i]) - _WALL_EPS:
                 return True
         return False
 

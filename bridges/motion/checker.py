@@ -41,6 +41,7 @@ class StreamChecker:
     min_separation_seen: float = math.inf
     worst: dict[str, float] = field(default_factory=lambda: {"v": 0.0, "a": 0.0, "j": 0.0})
     unchecked: int = 0
+    examples: list[tuple[int, float, float]] = field(default_factory=list)  # (seq, separation m, speed m/s), first 10
     _last: tuple[int, Vec3] | None = None
     _human: Vec3 | None = None
     _joint_limits: dict[str, tuple[float, float, float]] | None = None
@@ -67,8 +68,11 @@ class StreamChecker:
         if h is not None:
             sep = math.dist(p, h)
             self.min_separation_seen = min(self.min_separation_seen, sep)
-            if sep <= self.min_separation and math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) > self.rest_speed:
+            speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+            if sep <= self.min_separation and speed > self.rest_speed:
                 self.separation_violations += 1
+                if len(self.examples) < 10:
+                    self.examples.append((seq, round(sep, 4), round(speed, 4)))
 
     def _check_joints(self, seq: int, joints: dict) -> None:
         lim = self._joint_limits

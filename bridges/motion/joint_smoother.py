@@ -34,6 +34,7 @@ that once more gives the bound A on |p''| (docs/safety.md has the derivation).
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
 
 from ruckig import ControlInterface, InputParameter, OutputParameter, Ruckig, Synchronization, Trajectory
@@ -49,6 +50,20 @@ STOP_SAMPLES = 6
 GOAL_VELOCITY_STEP_S = 0.01
 """The joint target's velocity is (ik(p + v h) - ik(p)) / h with this h (s): the IK's own
 derivative, so it keeps whatever the IK keeps (tool down, the redundancy's choice)."""
+
+LEAD_M = 0.1
+"""How far ahead of the commanded tool point (m) the joint target may lie along the setpoints' path.
+
+When the arm's joint limits keep the command behind the setpoints, the joint target is
+not the newest setpoint but the oldest one not yet within this distance of the commanded
+tool point (at rest there: it is a waypoint), so the arm goes the agent's way (round its
+own base, for one) instead of cutting across in joint space, where ruckig's path between
+two configurations far apart bows off the Cartesian line (measured: several centimetres,
+into the table on long moves).
+"""
+
+PATH_MEMORY = 256
+"""Setpoints remembered as waypoints (about 2 s at the agent's 120 Hz); beyond that the oldest are dropped."""
 
 LIMIT_MARGIN_RAD = 2e-3
 """Joint targets stay this far inside the joint range, so no trajectory presses on it."""
@@ -161,6 +176,7 @@ class JointSmoother:
         self._shed_key: tuple | None = None
         self._fault_brake = False
         self._mode = SmootherMode.TRACK
+        self._path: deque[tuple[Vec3, Vec3]] = deque(maxlen=PATH_MEMORY)
         self._cartesian()
 
     def reset(self, p: Sequence[float]) -> None:
@@ -317,8 +333,20 @@ class JointSmoother:
             self._goal_key, self._goal_q, self._goal_qd = key, qg, qdg
         return self._goal_q, self._goal_qd  # type: ignore[return-value]
 
+    def _lead(self, tp: Vec3, tv: Vec3) -> tuple[Vec3, Vec3]:
+        """The Cartesian target for this period: the newest setpoint, or the waypoint (``LEAD_M``)."""
+        path = self._path
+        if not path or path[-1][0] != tp:
+            path.append((tp, tv))
+        p = self._p
+        while len(path) > 1 and math.dist(path[0][0], p) <= LEAD_M:
+            path.popleft()
+        if len(path) == 1:
+            return tp, tv
+        return path[0][0], (0.0, 0.0, 0.0)
+
     def _track_step(self, tp: Vec3, tv: Vec3, s: float, vmax: tuple[float, ...]) -> MotionState:
-        qg, qdg = self._goal(tp, tv)
+        qg, qdg = self._goal(*self._lead(tp, tv))
         jl = self._jl
         # One factor for the whole target velocity keeps its direction (the IK's path);
         # then, per joint, no faster toward a limit than a stop at the normal limits allows.

@@ -177,7 +177,7 @@ class MotionLoop:
         self.tracking = array("d")  # m, |command - actual| each period
         self.step_cost = array("d")  # s of loop work each period
         self.sp_latency = array("d")  # s, setpoint arrival -> the command computed from it, published
-        self.sp_gaps = array("d")  # s between consecutive accepted setpoints' arrivals (subscriber side)
+        self.sp_gaps = array("d")  # s between consecutive setpoint arrivals at the subscriber (accepted or not)
         self.last_actual: Vec3 | None = None  # the driver's measured tool point after the last period
 
     @property
@@ -233,6 +233,9 @@ class MotionLoop:
             cmd = self.core.step(now, self.last_actual)
             if self.relocate_if_at_rest(cmd):
                 self.log.info("relocated to side %s", self.side)
+                # The new driver gets the re-seated core's command (its own pose, at rest),
+                # not the old side's last one.
+                cmd = self.core.last_command
             arrived, self.arrival["new"] = self.arrival["new"], None
         driver = self.driver
         joints = cmd.joints
@@ -246,8 +249,14 @@ class MotionLoop:
         if joints is None:
             self.cmd_out.send(p=list(cmd.p), vel=list(cmd.v), acc=list(cmd.a))
         else:
+            names = self.driver.joint_names  # type: ignore[attr-defined]
             q, qd, qdd = joints
-            self.cmd_out.send(p=list(cmd.p), vel=list(cmd.v), acc=list(cmd.a), joints={"q": q, "qd": qd, "qdd": qdd})
+            self.cmd_out.send(
+                p=list(cmd.p),
+                vel=list(cmd.v),
+                acc=list(cmd.a),
+                joints={n: [q[i], qd[i], qdd[i]] for i, n in enumerate(names)},
+            )
         if arrived is not None:
             self.sp_latency.append(time.monotonic() - arrived)
         self.n += 1
@@ -368,14 +377,13 @@ def run(args: argparse.Namespace) -> int:
     def on_setpoint(key: str, msg: Any) -> None:
         now = time.monotonic()
         with lock:
+            if math.isfinite(last_arrival[0]):
+                loop.sp_gaps.append(now - last_arrival[0])
+            last_arrival[0] = now
             if loop.relocating:
                 return  # braking to rest before the robot changes sides: no new targets
-            if core.offer_setpoint(now, msg.p, msg.vel):
-                if math.isfinite(last_arrival[0]):
-                    loop.sp_gaps.append(now - last_arrival[0])
-                last_arrival[0] = now
-                if arrival["new"] is None:
-                    arrival["new"] = now
+            if core.offer_setpoint(now, msg.p, msg.vel) and arrival["new"] is None:
+                arrival["new"] = now
 
     def on_human(key: str, msg: Any) -> None:
         with lock:

@@ -85,6 +85,7 @@ def bridge_summary(run_dir: Path, watch: CommandWatch) -> dict[str, object]:
         "min_separation_m": ck.min_separation_seen if math.isfinite(ck.min_separation_seen) else None,
         "limit_violations": ck.limit_violations,
         "separation_violations": ck.separation_violations,
+        "separation_violation_examples": ck.examples,
         "commands_checked": ck.samples - ck.unchecked,
         "worst_limit_ratio": {k: round(v, 4) for k, v in ck.worst.items()},
     }
