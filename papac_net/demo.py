@@ -236,6 +236,8 @@ def build_children(args: argparse.Namespace, run_dir: Path, port: int) -> list[C
         ]
         if args.motion_config is not None:
             bridge += ["--config", str(args.motion_config)]
+        if getattr(args, "arm", None) is not None:
+            bridge += ["--arm", args.arm]
         if args.layout is not None:
             bridge += ["--layout", str(args.layout)]
         nodes.append(("bridge", bridge))
@@ -400,3 +402,9 @@ def add_args(p: argparse.ArgumentParser) -> None:
         help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)",
     )
     p.add_argument("--motion-config", type=input_file, default=None, help="motion bridge TOML")
+    p.add_argument(
+        "--arm",
+        type=identifier,
+        default=None,
+        help="with a simulated-arm driver: which arm (passed to the motion bridge)",
+    )

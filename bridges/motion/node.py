@@ -71,7 +71,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
         "--arm",
         type=identifier,
         default=None,
-        help="which arm a simulated-arm driver simulates (sim-arm: ur5e, the default, or panda); "
+        help="which arm a simulated-arm driver simulates (sim-arm: ur5e, the default); "
         "the same as --driver-option arm=NAME",
     )
     p.add_argument(

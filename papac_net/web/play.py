@@ -68,6 +68,8 @@ def build_children(args: argparse.Namespace, run_dir: Path, zport: int, token: s
         agent.append("--bridged")
         bridge = ["motion-bridge", *common, *connect, "--id", AGENT_ID, "--actor", HUMAN_ID, "--driver", args.driver]
         bridge += ["--stats", str(run_dir / "bridge-stats.json"), *layout]
+        if getattr(args, "arm", None) is not None:
+            bridge += ["--arm", args.arm]
         nodes.append(("bridge", bridge))
     return [Child(name, papac_argv(*argv), run_dir / f"{name}.log") for name, argv in nodes]
 
@@ -171,6 +173,12 @@ def add_args(p: argparse.ArgumentParser) -> None:
         choices=("none", *plugins.names("papac.drivers")),
         default="none",
         help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)",
+    )
+    p.add_argument(
+        "--arm",
+        type=identifier,
+        default=None,
+        help="with a simulated-arm driver: which arm (passed to the motion bridge)",
     )
     p.add_argument(
         "--records", type=output_file, default=None, help="trial records, JSON lines (default: in the run dir)"

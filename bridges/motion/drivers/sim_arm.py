@@ -374,20 +374,16 @@ class SimArm(MujocoJointArm):
         return goal
 
 
-ARMS = ("ur5e", "panda")
-"""The simulated arms ``make`` builds (option ``arm``): the UR5e here, the Panda in sim_panda.py."""
+ARMS = ("ur5e",)
+"""The simulated arms ``make`` builds (option ``arm``)."""
 
 
 def make(side: str, start: tuple[float, float, float], period_s: float, options: dict[str, str]):
-    """The ``papac.drivers`` plug-in ``sim-arm``; option ``arm=ur5e`` (default) or ``arm=panda``."""
+    """The ``papac.drivers`` plug-in ``sim-arm``; option ``arm`` names the simulated arm (``ARMS``; default ur5e)."""
     unknown = set(options) - {"arm"}
     if unknown:
         raise ValueError(f"the sim-arm driver takes only arm={'|'.join(ARMS)}, got {sorted(unknown)}")
     arm = options.get("arm", "ur5e")
     if arm == "ur5e":
         return SimArm(side=side, period_s=period_s, start=start)
-    if arm == "panda":
-        from bridges.motion.drivers.sim_panda import SimPanda
-
-        return SimPanda(side=side, period_s=period_s, start=start)
     raise ValueError(f"arm: expected one of {', '.join(ARMS)}, got {arm!r}")
