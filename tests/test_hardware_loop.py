@@ -60,11 +60,18 @@ def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch
     # Checked by the demo's own subscriber on bridge/<id>/command, independent of the bridge.
     why = json.dumps({k: s.get(k) for k in (
         "trials_completed", "commands_checked", "limit_violations", "separation_violations", "min_separation_m",
-        "protective_stops", "watchdog_stops", "tracking_error_p99_m", "bridge_loop", "restarts")})  # fmt: skip
+        "protective_stops", "watchdog_stops", "tracking_error_p99_m", "tracking_error_max_m", "bridge_loop",
+        "restarts", "setpoint_gap_max_ms", "setpoint_gaps_over_100ms", "separation_violation_examples")})  # fmt: skip
     assert s["commands_checked"] > 30 * 1000, why
     assert s["limit_violations"] == 0, why
     assert s["separation_violations"] == 0, why
     assert s["min_separation_m"] is not None and s["tracking_error_p99_m"] is not None
+    # The bridge commands the arm's joints within their limits, so the simulated tool point
+    # follows the commanded one (it lagged by 0.13 m p99 with Cartesian smoothing).
+    assert s["tracking_error_p99_m"] <= 0.005, why
+    # No false watchdog stops (no setpoint for 0.1 s), and SSM stops are rare.
+    assert s["watchdog_stops"] == 0, why
+    assert s["protective_stops"] <= 32, why
     assert s["restarts"] == {"task": 0, "agent": 0, "tracker": 0, "bridge": 0}
     # The arm reports its keep-out and PAPAc goes round its base on the table side: the
     # measured hand never passes between the base and the edge (before the keep-out, a

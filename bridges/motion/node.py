@@ -177,6 +177,7 @@ class MotionLoop:
         self.tracking = array("d")  # m, |command - actual| each period
         self.step_cost = array("d")  # s of loop work each period
         self.sp_latency = array("d")  # s, setpoint arrival -> the command computed from it, published
+        self.sp_late_in_transit = 0  # gaps > 0.1 s at arrival whose sender stamps were <= 0.1 s apart
         self.sp_gaps = array("d")  # s between consecutive setpoint arrivals at the subscriber (accepted or not)
         self.last_actual: Vec3 | None = None  # the driver's measured tool point after the last period
 
@@ -314,6 +315,7 @@ class MotionLoop:
             "setpoint_gap_p99_ms": percentile(self.sp_gaps, 99) * 1e3,
             "setpoint_gap_max_ms": max(self.sp_gaps, default=math.nan) * 1e3,
             "setpoint_gaps_over_100ms": sum(1 for g in self.sp_gaps if g > 0.1),
+            "setpoint_gaps_late_in_transit": self.sp_late_in_transit,
             "tracking_error_p99_m": percentile(self.tracking, 99),
             "tracking_error_max_m": max(self.tracking, default=math.nan),
             "counters": self.counters(),
@@ -372,14 +374,18 @@ def run(args: argparse.Namespace) -> int:
     lock, arrival = loop.lock, loop.arrival
 
     # The subscribers only hand the decoded messages over, under the loop's lock.
-    last_arrival = [math.nan]
+    last_arrival = [math.nan, math.nan]  # arrival (monotonic s) and sender's stamp of the last setpoint
 
     def on_setpoint(key: str, msg: Any) -> None:
         now = time.monotonic()
         with lock:
             if math.isfinite(last_arrival[0]):
-                loop.sp_gaps.append(now - last_arrival[0])
-            last_arrival[0] = now
+                gap = now - last_arrival[0]
+                loop.sp_gaps.append(gap)
+                # Sent in time but arrived late: the delay is in transit or in this process.
+                if gap > 0.1 and isinstance(msg.t, float) and msg.t - last_arrival[1] <= 0.1:
+                    loop.sp_late_in_transit += 1
+            last_arrival[0], last_arrival[1] = now, msg.t
             if loop.relocating:
                 return  # braking to rest before the robot changes sides: no new targets
             if core.offer_setpoint(now, msg.p, msg.vel) and arrival["new"] is None:

@@ -98,6 +98,7 @@ def bridge_summary(run_dir: Path, watch: CommandWatch) -> dict[str, object]:
     out["tracking_error_max_m"] = stats.get("tracking_error_max_m")
     out["setpoint_gaps_over_100ms"] = stats.get("setpoint_gaps_over_100ms")
     out["setpoint_gap_max_ms"] = stats.get("setpoint_gap_max_ms")
+    out["setpoint_gaps_late_in_transit"] = stats.get("setpoint_gaps_late_in_transit")
     out["bridge_loop"] = {
         k: stats.get(k) for k in ("period_p50_ms", "period_p99_ms", "period_max_ms", "jitter_p99_ms", "missed_share")
     }

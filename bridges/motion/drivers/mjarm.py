@@ -41,6 +41,8 @@ class MujocoJointArm:
         m = self.model
         self.joint_names = tuple(m.joint(i).name for i in range(m.njnt))
         self._kin = mujoco.MjData(m)
+        self._kin_qpos = self._kin.qpos
+        self._kin_tcp = self._kin.site_xpos[self._tcp]
         self._kp = m.actuator_gainprm[:, 0].copy()
         self._kv_over_kp = -m.actuator_biasprm[:, 2] / self._kp
         self._tau = np.zeros(m.nv)
@@ -52,11 +54,10 @@ class MujocoJointArm:
 
     def fk(self, q: Sequence[float]) -> Vec3:
         """Tool point (m, table frame) at joint positions ``q`` (rad)."""
-        k = self._kin
-        k.qpos[:] = q
-        mujoco.mj_kinematics(self.model, k)
-        x = k.site_xpos[self._tcp]
-        return (float(x[0]), float(x[1]), float(x[2]))
+        self._kin_qpos[:] = q
+        mujoco.mj_kinematics(self.model, self._kin)
+        x = self._kin_tcp.tolist()  # a view of the site's position: no lookup per call
+        return (x[0], x[1], x[2])
 
     def fk_jacobian(self, q: Sequence[float]) -> tuple[Vec3, tuple[tuple[float, ...], ...]]:
         """Tool point (m) and position Jacobian (3 rows of m/rad) at ``q``: column i is axis_i x (p - anchor_i)."""
