@@ -9,7 +9,9 @@ exits non-zero, with it the child is started again (up to ``--max-restarts`` tim
 restarted task resumes the session from its records (docs/sessions.md).  The run folder
 gets ``session.json``, ``layout.toml`` and ``params.toml`` (what ran, with what).
 ``--record FILE`` adds a recorder child (``papac record``), supervised like the others
-and stopped last.
+and stopped last.  ``--secure`` runs every node as a client of a router child that
+requires mutual TLS and applies the table's access control, with certificates made for
+the run (papac_net/secure/demo.py, docs/deploy.md).
 
 Every file a child would read (``--params``, ``--layout``, ``--motion-config``) is
 loaded here first, so a bad one ends the demo with one line naming the key and the
@@ -22,13 +24,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import signal
-import socket
-import subprocess
+import shutil
 import sys
 import tempfile
-import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from papac_net import plugins
@@ -38,31 +36,9 @@ from papac_net.model import ModelParams, SubMovement
 from papac_net.nodes.task_node import add_study_args, read_trials
 from papac_net.plugins import load
 from papac_net.sim import AGENT, SimResult, summarise
+from papac_net.supervisor import Child, Supervisor, free_port, papac_argv
 
 AGENT_ID, HUMAN_ID = AGENT, "human"
-
-#: Lines of a dead child's log shown with the report of its death.
-LOG_TAIL_LINES = 20
-
-
-def log_tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
-    """The last ``lines`` lines of the log file ``path`` ("" when it is unreadable)."""
-    try:
-        text = path.read_text(errors="replace")
-    except OSError:
-        return ""
-    return "\n".join(text.splitlines()[-lines:])
-
-
-def death_report(prog: str, name: str, rc: int, log_path: Path) -> str:
-    """What ``prog`` prints when its child ``name`` exited with ``rc``: the exit code,
-    the log's path and its last lines, indented."""
-    tail = log_tail(log_path)
-    head = f"{prog}: {name} died (exit {rc}); see {log_path}"
-    if not tail:
-        return head + " (its log is empty)"
-    shown = "\n".join("    " + line for line in tail.splitlines())
-    return f"{head}; its last lines:\n{shown}"
 
 
 def validate_inputs(args: argparse.Namespace):  # noqa: ANN201 (TaskConfig: imported lazily)
@@ -82,48 +58,6 @@ def validate_inputs(args: argparse.Namespace):  # noqa: ANN201 (TaskConfig: impo
         _, default = plugins.load("papac.parameters", "motion")()
         load_toml(type(default), motion_config)
     return cfg
-
-
-def free_port() -> int:
-    """A TCP port on loopback nobody listens on now."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@dataclass
-class Child:
-    """One supervised node process."""
-
-    name: str
-    argv: list[str]
-    log_path: Path
-    proc: subprocess.Popen | None = None
-    restarts: int = 0
-    log: object = field(default=None, repr=False)
-
-    def start(self) -> None:
-        self.log = self.log_path.open("ab")
-        self.proc = subprocess.Popen(
-            self.argv, stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
-        )
-
-    def stop(self, timeout: float = 5.0) -> None:
-        p = self.proc
-        if p is not None and p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-            try:
-                p.wait(timeout)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-        if self.log is not None:
-            self.log.close()  # type: ignore[attr-defined]
-            self.log = None
-
-
-def papac_argv(*args: str) -> list[str]:
-    return [sys.executable, "-m", "papac_net.cli", *args]
 
 
 _READ: dict[Path, tuple[tuple[int, int], list]] = {}
@@ -269,6 +203,10 @@ def write_run_info(args: argparse.Namespace, run_dir: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     from papac_net.report import Progress, results_table
 
+    if args.secure and args.driver != "none":
+        # The bridge's command watch (a plug-in) opens a plain loopback session.
+        print("papac demo: --secure: not with --driver yet (the command watch has no certificate)", file=sys.stderr)
+        return 2
     cfg = validate_inputs(args)
     total = args.trials if args.trials is not None else cfg.protocol.blocks * cfg.protocol.trials_per_block
     run_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="papac-demo-"))
@@ -279,7 +217,13 @@ def run(args: argparse.Namespace) -> int:
     write_run_info(args, run_dir)
     port = free_port()
     children = build_children(args, run_dir, port)
-    by_name = {ch.name: ch for ch in children}
+    certs = None
+    if args.secure:
+        from papac_net.secure import demo as secure_demo
+
+        # Keys only for this run, in a private temporary folder made inside the try below,
+        # so that however the run ends the finally removes it.
+        certs = secure_demo.certs_dir()
     print(f"papac demo: {total} trials, logs and records in {run_dir}", file=sys.stderr)
     bar = None
     progress = None
@@ -289,70 +233,58 @@ def run(args: argparse.Namespace) -> int:
         bar = tqdm(total=total + cfg.protocol.practice_trials, unit="trial", desc="papac demo", file=sys.stderr)
     else:
         progress = Progress("papac demo", total, sys.stderr)
-    interrupted = False
-
-    def on_sigint(signum, frame):  # noqa: ANN001
-        nonlocal interrupted
-        interrupted = True
-
-    old = signal.signal(signal.SIGINT, on_sigint)
-    signal.signal(signal.SIGTERM, on_sigint)
-    failed: str | None = None
     done_count = 0
-    t_start = time.monotonic()
 
-    def write_pids() -> None:  # for operators (and tests) who need to find a child
-        (run_dir / "pids.json").write_text(json.dumps({ch.name: ch.proc.pid for ch in children if ch.proc}))
+    def tick() -> None:
+        nonlocal done_count
+        recs = read_records(run_dir / "trials.jsonl")
+        n = len(recs)
+        if bar is not None and n != done_count:
+            bar.update(n - done_count)
+        if progress is not None:
+            progress.update(recs, AGENT_ID)
+        done_count = n
 
     watch = None
+    sup = Supervisor(
+        "papac demo",
+        children,
+        restart=args.restart,
+        max_restarts=args.max_restarts,
+        timeout=args.timeout,
+        pids_file=run_dir / "pids.json",
+        last=("recorder", "router"),  # the router after everyone, so nothing said is lost
+    )
     try:
-        for ch in children:
-            ch.start()
-        write_pids()
-        if args.driver != "none":
-            watch_mod = load("papac.watches", "motion")
-            watch = watch_mod.CommandWatch(args.table, args.motion_config, port, AGENT_ID, HUMAN_ID)
-        while not interrupted:
-            time.sleep(0.2)
-            recs = read_records(run_dir / "trials.jsonl")
-            n = len(recs)
-            if bar is not None and n != done_count:
-                bar.update(n - done_count)
-            if progress is not None:
-                progress.update(recs, AGENT_ID)
-            done_count = n
-            task = by_name["task"].proc
-            if task is not None and task.poll() == 0:
-                break  # the session is over
-            for ch in children:
-                rc = ch.proc.poll() if ch.proc else None
-                if rc is None:
-                    continue
-                print(death_report("papac demo", ch.name, rc, ch.log_path), file=sys.stderr, flush=True)
-                if args.restart and ch.restarts < args.max_restarts:
-                    ch.restarts += 1
-                    print(f"papac demo: restarting {ch.name} ({ch.restarts}/{args.max_restarts})", file=sys.stderr)
-                    ch.stop()
-                    ch.start()
-                    write_pids()
-                else:
-                    failed = ch.name
-                    break
-            if failed:
-                break
-            if args.timeout and time.monotonic() - t_start > args.timeout:
-                print(f"papac demo: timed out after {args.timeout:.0f} s", file=sys.stderr)
-                failed = "timeout"
-                break
+        if certs is not None:
+            from papac_net.secure.certs import NodeId
+
+            nodes = {
+                "task": NodeId("task", "table"),
+                "agent": NodeId("agent", AGENT_ID),
+                "tracker": NodeId("tracker", HUMAN_ID),
+                "bridge": NodeId("bridge", AGENT_ID),
+                "recorder": NodeId("viewer", "recorder"),
+            }
+            # In place: the supervisor runs this same list.
+            children[:] = secure_demo.secure_children(children, nodes, args.table, port, certs, run_dir)
+            print(
+                f"papac demo: --secure: certificates in {certs} until the demo ends; the experimenter's: "
+                f"papac ctl COMMAND --table {args.table} --zenoh-config {secure_demo.ctl_config(certs)}",
+                file=sys.stderr,
+            )
+        with sup:
+            if args.driver != "none":
+                watch_mod = load("papac.watches", "motion")
+                watch = watch_mod.CommandWatch(args.table, args.motion_config, port, AGENT_ID, HUMAN_ID)
+            outcome = sup.run(tick)
     finally:
-        # The recorder (if any) last, so it sees everything the others said.
-        for ch in sorted(reversed(children), key=lambda ch: ch.name == "recorder"):
-            ch.stop()
         if watch is not None:
             watch.close()
-        signal.signal(signal.SIGINT, old)
         if bar is not None:
             bar.close()
+        if certs is not None:
+            shutil.rmtree(certs, ignore_errors=True)
     records = read_records(run_dir / "trials.jsonl")
     subs = read_submovements(run_dir / f"submovements-{AGENT_ID}.jsonl")
     res = SimResult(
@@ -361,7 +293,7 @@ def run(args: argparse.Namespace) -> int:
         "papac-human (network)",
         records,
         {AGENT_ID: subs},
-        time.monotonic() - t_start,
+        sup.elapsed(),
         actors=(AGENT_ID, HUMAN_ID),
     )
     summary = summarise(res)
@@ -371,9 +303,9 @@ def run(args: argparse.Namespace) -> int:
     print(results_table(summary))
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
-    if interrupted:
+    if outcome.interrupted:
         return 130
-    if failed:
+    if outcome.failed:
         return 1
     return 0 if summary["trials_completed"] == total else 1
 
@@ -407,4 +339,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
         type=identifier,
         default=None,
         help="with a simulated-arm driver: which arm (passed to the motion bridge)",
+    )
+    p.add_argument(
+        "--secure",
+        action="store_true",
+        help="through a router requiring mutual TLS, with access control: certificates made for this run "
+        "(docs/deploy.md)",
     )

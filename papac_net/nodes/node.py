@@ -1,10 +1,13 @@
 """What every node shares: a Zenoh session, a liveliness token, strict inputs, a status
-key, a fixed-rate clock and a clean shutdown on SIGINT/SIGTERM."""
+key, a fixed-rate clock, a scheduling priority by role and a clean shutdown on
+SIGINT/SIGTERM."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import os
 import signal
 import threading
 import time
@@ -29,6 +32,74 @@ def setup_logging(verbose: bool = False) -> None:
 #: How often a node waiting for something says so (s).
 WAIT_LOG_S = 5.0
 
+#: Scheduling per role.  The links of the control loop run ahead of everything else on
+#: the machine: the agent's setpoints (the motion bridge brakes when they are 0.1 s
+#: apart), the tracker's samples (the bridge's separation monitoring assumes the worst of
+#: a hand it has not seen for 0.1 s) and the bridge's input threads.  Every thread of
+#: those nodes, Zenoh's included, runs round-robin real-time at ROLE_REALTIME (below the
+#: motion bridge's own loop, SCHED_FIFO 50), else at ROLE_NICENESS; others keep the
+#: default.  Measured on a shared 2-core machine (docs/fidelity.md): at nice 0 the
+#: agent's setpoints came up to 0.7 s apart under load, at nice -10 still up to 0.2 s.
+ROLE_REALTIME = {"agent": 10, "tracker": 10, "bridge": 10}
+#: A node's loop thread runs this much above its other threads (Node.raise_loop_priority):
+#: between equal real-time priorities nothing preempts, so a loop woken while one of
+#: Zenoh's callback threads runs (or holds the GIL) waited up to a round-robin slice
+#: (100 ms): setpoints 124 ms apart at RR 10 throughout.
+LOOP_ABOVE = 2
+ROLE_NICENESS = {"agent": -10, "tracker": -10, "bridge": -10}
+
+
+def _threads() -> list[int]:
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
+
+
+def set_niceness(nice: int) -> bool:
+    """Give every thread of this process niceness ``nice``; True if it could.
+
+    On Linux niceness is per thread and a new thread inherits its creator's, so this
+    covers the threads Zenoh has started and the ones it starts later.  A negative
+    value needs CAP_SYS_NICE: without it nothing changes (False)."""
+    for tid in _threads():
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, nice)
+        except ProcessLookupError:
+            continue  # a thread that has just ended
+        except OSError:  # PermissionError: no CAP_SYS_NICE
+            return False
+    return True
+
+
+def set_realtime(priority: int) -> bool:
+    """Run every thread of this process SCHED_RR at ``priority`` (1-99); True if it could.
+
+    Per thread and inherited like niceness.  The kernel's real-time throttling (5% of
+    every second left to the others by default) bounds what a runaway thread can take.
+    Needs CAP_SYS_NICE: without it nothing changes (False)."""
+    if not hasattr(os, "sched_setscheduler"):
+        return False
+    for tid in _threads():
+        try:
+            os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(priority))
+        except ProcessLookupError:
+            continue
+        except OSError:
+            return False
+    return True
+
+
+def raise_priority(role: str) -> str | None:
+    """Apply the role's scheduling (:data:`ROLE_REALTIME`, else :data:`ROLE_NICENESS`) to
+    every thread; returns what was applied ("rr 10", "nice -10"), None if nothing."""
+    rt, nice = ROLE_REALTIME.get(role), ROLE_NICENESS.get(role)
+    if rt is not None and set_realtime(rt):
+        return f"rr {rt}"
+    if nice is not None and set_niceness(nice):
+        return f"nice {nice}"
+    return None
+
 
 class Node:
     """A Zenoh peer playing one ``role`` under one ``id`` on one table.
@@ -44,7 +115,13 @@ class Node:
         :meth:`hold_token` (a web page's player is at the table only while it plays)."""
         self.table, self.role, self.id = args.table, role, c.validate_id(id, "id")
         self.log = logging.getLogger(f"papac.{role}")
+        # Before the session (its threads inherit it) and after (threads it started from
+        # threads that did not have it yet).
+        wanted = role in ROLE_REALTIME or role in ROLE_NICENESS
+        if wanted and raise_priority(role) is None:
+            self.log.info("running at the default priority (a higher one needs CAP_SYS_NICE)")
         self.session = session_from_args(args)
+        self._realtime = wanted and raise_priority(role) == f"rr {ROLE_REALTIME.get(role)}"
         self.inbox = Inbox(logger=self.log)
         self.started = time.monotonic()
         self.stopping = threading.Event()
@@ -61,6 +138,14 @@ class Node:
         self.log.info("%s %s on table %s: up", role, self.id, self.table)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._on_signal)
+
+    def raise_loop_priority(self) -> None:
+        """Run the calling thread (the node's loop) :data:`LOOP_ABOVE` above the node's
+        other threads, if they run real-time.  Call it once everything is declared and
+        just before the loop: threads started by this one from then on inherit it."""
+        if self._realtime:
+            with contextlib.suppress(OSError):  # (pid 0: this thread only)
+                os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(ROLE_REALTIME[self.role] + LOOP_ABOVE))
 
     def _on_signal(self, signum: int, frame: Any) -> None:
         self.stopping.set()
@@ -98,7 +183,9 @@ class Node:
         if now < self._next_wait_log:
             return
         self._next_wait_log = now + WAIT_LOG_S
-        if not any(True for _ in self.session.info.peers_zid()):
+        # A client's company is its router (routers_zid), a peer's the other peers.
+        info = self.session.info
+        if not any(True for _ in info.peers_zid()) and not any(True for _ in info.routers_zid()):
             self.log.warning("no peer yet: still trying %s", ", ".join(self._connect))
         for key, what in list(self._waiting.items()):
             if self.inbox.age(key) is not None:
