@@ -125,6 +125,11 @@ def test_a_side_change_in_the_task_brakes_then_relocates_within_ticks():
     assert cmd.p == pytest.approx(REST["B"]) and cmd.v == Z
     assert made[1].commands[-1] == pytest.approx(REST["B"])
     assert loop.tick(now + loop.core.dt) and loop.relocations == 1, "relocated again on the same side"
+    # The brake for the relocation is no watchdog fault, nor is waiting for the new side's first setpoint.
+    for _ in range(300):
+        loop.tick(now)
+        now += loop.core.dt
+    assert loop.counters()["watchdog_stops"] == 0, loop.counters()
 
 
 def test_tick_publishes_command_actual_and_state():

@@ -243,6 +243,9 @@ class BridgeCore:
         self._was_ssm_stop = True
         self._was_watchdog = True
         self._was_wall = False
+        #: Set by the loop while it drops setpoints to brake before a side change: that
+        #: stop is a relocation (counted there), not a watchdog fault.
+        self.relocating = False
         self._counters: dict[str, int] = {
             name: 0
             for name in (
@@ -579,7 +582,7 @@ class BridgeCore:
 
         # Onsets: each reason counted when it starts, whichever one is reported.
         c["protective_stops"] += ssm_stop and not self._was_ssm_stop
-        c["watchdog_stops"] += watchdog and not self._was_watchdog
+        c["watchdog_stops"] += watchdog and not self._was_watchdog and not self.relocating
         c["workspace_brakes"] += wall and not self._was_wall
         self._was_ssm_stop, self._was_watchdog, self._was_wall = ssm_stop, watchdog, wall
 

@@ -199,6 +199,7 @@ class MotionLoop:
         if new_side is None or new_side == self.side or self.relocate_to is not None:
             return False
         self.relocate_to = new_side
+        self.core.relocating = True
         return True
 
     def relocate_if_at_rest(self, cmd: Command) -> bool:
@@ -216,6 +217,7 @@ class MotionLoop:
         ):
             return False
         self.side, self.relocate_to = self.relocate_to, None
+        self.core.relocating = False  # reset() below re-arms onsets: waiting for a first setpoint is no event
         self.driver.stop()
         self.driver = self._new_driver(self.side)
         self.driver.start()
