@@ -61,6 +61,21 @@ def test_moving_inside_the_minimum_distance_is_a_separation_violation():
     assert ck.separation_violations == 1
 
 
+def test_a_command_is_judged_against_the_human_sample_current_when_it_was_sent():
+    ck = _checker()
+    moving = (0.5, 0.0, 0.0)
+    ck.human((0.0, 0.9, 0.0), t=10.00)  # far away when the command was sent...
+    ck.human((0.0, 0.35, 0.0), t=10.05)  # ...and only 5 cm away 50 ms later, handled first here
+    ck.command(0, (0.0, 0.3, 0.0), moving, (0, 0, 0), t=10.01)
+    assert ck.separation_violations == 0 and ck.min_separation_seen == pytest.approx(0.6)
+    ck.command(1, (0.0, 0.3, 0.0), moving, (0, 0, 0), t=10.06)  # sent once the hand was near: a violation
+    assert ck.separation_violations == 1
+    ck.command(2, (0.0, 0.3, 0.0), moving, (0, 0, 0), t=9.0)  # before any human sample: nothing to judge
+    assert ck.separation_violations == 1 and ck.samples == 3
+    ck.command(3, (0.0, 0.3, 0.0), moving, (0, 0, 0))  # unstamped: the latest sample handled
+    assert ck.separation_violations == 2
+
+
 def test_avatar_follows_exactly_and_refuses_garbage():
     d = AvatarDriver((0.3, 0.15, 0.0))
     d.start()

@@ -13,11 +13,19 @@ limits in force are the arm's joint limits, which the bridge's state announces
 joint (velocity, acceleration, jerk), not against the Cartesian limits its tool point's
 motion was never planned within.  Until the joint limits are known its limits are not
 checked (counted in ``unchecked``); the separation rule applies to every sample.
+
+Pairing: a command is judged against the human sample that was current when the bridge
+sent it (the newest whose sender stamp ``t`` is not later than the command's), not the
+one this process happened to handle last.  A listener that falls behind on one stream
+(the two arrive on different threads, and a loaded machine delays them unequally) would
+otherwise pair a command of tens of ms ago with where the hand is now.  The stamps are
+the senders' wall clocks: this holds where they share one (the demo, on one host).
 """
 
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass, field
 
 from bridges.motion.vec import Vec3
@@ -44,6 +52,8 @@ class StreamChecker:
     examples: list[tuple[int, float, float]] = field(default_factory=list)  # (seq, separation m, speed m/s), first 10
     _last: tuple[int, Vec3] | None = None
     _human: Vec3 | None = None
+    _human_t: list[float] = field(default_factory=list)  # sender stamps (s), ascending
+    _human_p: list[Vec3] = field(default_factory=list)
     _joint_limits: dict[str, tuple[float, float, float]] | None = None
     _last_joint: tuple[int, dict[str, float]] | None = None
 
@@ -52,19 +62,32 @@ class StreamChecker:
         the braking ones where higher."""
         self._joint_limits = {k: (float(v[0]), float(v[1]), float(v[2])) for k, v in limits.items()}
 
-    def human(self, p: Vec3) -> None:
-        """The latest human hand sample (m, table frame)."""
+    def human(self, p: Vec3, t: float | None = None) -> None:
+        """The latest human hand sample (m, table frame), ``t`` its sender's stamp (s)."""
         self._human = p
+        if t is None or not math.isfinite(t) or (self._human_t and t < self._human_t[-1]):
+            return  # unstamped, or out of order (a restarted tracker): judged by arrival only
+        self._human_t.append(t)
+        self._human_p.append(p)
+        if len(self._human_t) > 4096:  # a few seconds of samples is all pairing needs
+            del self._human_t[:2048], self._human_p[:2048]
 
-    def command(self, seq: int, p: Vec3, v: Vec3, a: Vec3, joints: dict | None = None) -> None:
+    def _human_at(self, t: float | None) -> Vec3 | None:
+        if t is None or not self._human_t:
+            return self._human
+        i = bisect_right(self._human_t, t)
+        return self._human_p[i - 1] if i > 0 else None
+
+    def command(self, seq: int, p: Vec3, v: Vec3, a: Vec3, joints: dict | None = None, t: float | None = None) -> None:
         """One published command sample; ``joints`` its joint command, per joint name
-        (q rad, qd rad/s, qdd rad/s^2), if it has one."""
+        (q rad, qd rad/s, qdd rad/s^2), if it has one; ``t`` its sender's stamp (s), to
+        pair it with the human sample current then (module docstring)."""
         self.samples += 1
         if joints is not None:
             self._check_joints(seq, joints)
         else:
             self._check_cartesian(seq, v, a)
-        h = self._human
+        h = self._human_at(t)
         if h is not None:
             sep = math.dist(p, h)
             self.min_separation_seen = min(self.min_separation_seen, sep)

@@ -57,7 +57,7 @@ class CommandWatch:
                 return
             joints = getattr(m, "joints", None)
             with self.lock:
-                self.checker.command(m.seq, m.p, m.vel, m.acc, joints if isinstance(joints, dict) else None)
+                self.checker.command(m.seq, m.p, m.vel, m.acc, joints if isinstance(joints, dict) else None, m.t)
 
         def on_state(sample) -> None:
             try:
@@ -75,7 +75,7 @@ class CommandWatch:
             except WireError:
                 return
             with self.lock:
-                self.checker.human(m.p)
+                self.checker.human(m.p, m.t)
 
         self.subs = [
             self.session.declare_subscriber(c.bridge_command_key(table, agent), on_cmd),
