@@ -68,9 +68,12 @@ def test_agent_and_tracker_threads_run_ahead_and_the_task_does_not(procs):
     tracker = procs.start("tracker", "tracker-bridge", "--source", "sim")
     assert wait_for(lambda: "is here" in procs.log("agent") and "is here" in procs.log("tracker"), 60)
     for p, role in ((agent, "agent"), (tracker, "tracker")):
-        sched = thread_scheduling(p.pid)
         rr = ROLE_REALTIME[role]
-        # The node's loop (the main thread, tid = pid) above Zenoh's threads, all real-time.
-        assert sched.pop(p.pid) == (os.SCHED_RR, rr + LOOP_ABOVE), role
+        # The node's loop (the main thread, tid = pid) above Zenoh's threads, all real-time:
+        # raised once the loop starts, which may be just after the peers are seen.
+        loop = (os.SCHED_RR, rr + LOOP_ABOVE)
+        assert wait_for(lambda p=p, loop=loop: thread_scheduling(p.pid).get(p.pid) == loop, 30), role
+        sched = thread_scheduling(p.pid)
+        assert sched.pop(p.pid) == loop, role
         assert len(sched) > 3 and set(sched.values()) == {(os.SCHED_RR, rr)}, (role, sched)
     assert set(thread_scheduling(procs.procs["task"].pid).values()) == {(os.SCHED_OTHER, 0)}
