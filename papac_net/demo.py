@@ -307,6 +307,22 @@ def run(args: argparse.Namespace) -> int:
     return 0 if summary["trials_completed"] == total else 1
 
 
+def add_driver_args(p: argparse.ArgumentParser) -> None:
+    """``--driver`` and ``--arm``: the motion bridge a supervisor puts in the loop (demo, play)."""
+    p.add_argument(
+        "--driver",
+        choices=("none", *plugins.names("papac.drivers")),
+        default="none",
+        help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)",
+    )
+    p.add_argument(
+        "--arm",
+        type=identifier,
+        default=None,
+        help="with a simulated-arm driver: which arm (passed to the motion bridge)",
+    )
+
+
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=int_in(1), default=None, help="trials in all (default: the protocol's 2 x 150)")
     p.add_argument("--seed", type=int, default=0, help="seed of the session (task, agent and simulated human)")
@@ -324,19 +340,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
         "--record", type=Path, default=None, metavar="FILE", help="also run `papac record` into FILE (a child)"
     )
     p.add_argument("--timeout", type=float_in(0), default=0.0, help="give up after this many seconds (0: never)")
-    p.add_argument(
-        "--driver",
-        choices=("none", *plugins.names("papac.drivers")),
-        default="none",
-        help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)",
-    )
+    add_driver_args(p)
     p.add_argument("--motion-config", type=input_file, default=None, help="motion bridge TOML")
-    p.add_argument(
-        "--arm",
-        type=identifier,
-        default=None,
-        help="with a simulated-arm driver: which arm (passed to the motion bridge)",
-    )
     p.add_argument(
         "--secure",
         action="store_true",

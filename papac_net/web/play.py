@@ -19,9 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from papac_net import plugins
 from papac_net.argtypes import float_in, identifier, input_file, int_in, output_dir, output_file, port
-from papac_net.demo import AGENT_ID, HUMAN_ID, read_records, read_submovements, validate_inputs
+from papac_net.demo import AGENT_ID, HUMAN_ID, add_driver_args, read_records, read_submovements, validate_inputs
 from papac_net.sim import SimResult, summarise
 from papac_net.supervisor import Child, Supervisor, free_port, papac_argv
 
@@ -128,18 +127,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the session (task and agent)")
     p.add_argument("--port", type=port, default=8000, help="the page's HTTP port (0: a free one)")
     p.add_argument("--host", default="127.0.0.1", help="the page's address (default loopback)")
-    p.add_argument(
-        "--driver",
-        choices=("none", *plugins.names("papac.drivers")),
-        default="none",
-        help="put the motion bridge in the loop with this driver (none: the agent moves its own hand)",
-    )
-    p.add_argument(
-        "--arm",
-        type=identifier,
-        default=None,
-        help="with a simulated-arm driver: which arm (passed to the motion bridge)",
-    )
+    add_driver_args(p)
     p.add_argument(
         "--records", type=output_file, default=None, help="trial records, JSON lines (default: in the run dir)"
     )
