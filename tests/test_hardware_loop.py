@@ -61,7 +61,10 @@ def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch
     why = json.dumps({k: s.get(k) for k in (
         "trials_completed", "commands_checked", "limit_violations", "separation_violations", "min_separation_m",
         "protective_stops", "watchdog_stops", "tracking_error_p99_m", "tracking_error_max_m", "bridge_loop",
-        "restarts", "setpoint_gap_max_ms", "setpoint_gaps_over_100ms", "separation_violation_examples")})  # fmt: skip
+        "restarts", "setpoint_gap_max_ms", "setpoint_gaps_over_100ms", "setpoint_gaps_late_in_transit",
+        "separation_violation_examples")})  # fmt: skip
+    # The bridge logs each watchdog stop with its cause (arrivals, refusals).
+    why += "".join(ln for ln in (tmp_path / "run" / "bridge.log").read_text().splitlines(True) if "watchdog stop" in ln)
     assert s["commands_checked"] > 30 * 1000, why
     assert s["limit_violations"] == 0, why
     assert s["separation_violations"] == 0, why

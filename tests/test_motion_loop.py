@@ -143,3 +143,58 @@ def test_tick_publishes_command_actual_and_state():
     assert len(state_out.sent) == 1  # 50 Hz: once in 8 ms
     assert state_out.sent[0]["counters"]["relocations"] == 0
     assert len(loop.tracking) == len(loop.step_cost) == 8
+
+
+class RecordingLog(Log):
+    def __init__(self) -> None:
+        self.warnings: list[str] = []
+
+    def warning(self, fmt: str, *args) -> None:
+        self.warnings.append(fmt % args)
+
+
+def test_inputs_stamped_after_the_period_began_are_fresh_not_a_clock_fault():
+    # A period starts at ``now``; while the loop waits for the lock (or the GIL), a
+    # setpoint and a hand sample arrive, stamped later than ``now`` by more than the
+    # core's clock slack.  They are the freshest inputs there are: no stop of any kind.
+    cfg = BridgeConfig(require_human=True)
+    loop, _ = _loop(cfg)
+    loop.log = RecordingLog()
+    now = T0
+    for k in range(600):  # past the separation monitor's resume hold
+        loop.offer_human(now, (0.3, 0.6, 0.05), (0.0, 0.0, 0.0))
+        loop.offer_setpoint(now, (0.3 + 0.0002 * k, 0.15, 0.05), (0.2, 0.0, 0.0), now)
+        cmd = loop.tick(now)
+        now += cfg.dt
+    assert cmd.mode is Mode.TRACKING, cmd
+    late = 0.02  # > CLOCK_SLACK_S
+    for k in range(600, 800):
+        loop.offer_human(now + late, (0.3, 0.6, 0.05), (0.0, 0.0, 0.0))
+        loop.offer_setpoint(now + late, (0.3 + 0.0002 * k, 0.15, 0.05), (0.2, 0.0, 0.0), now + late)
+        cmd = loop.tick(now)
+        assert cmd.mode is Mode.TRACKING, (k, cmd)
+        now += cfg.dt
+    c = loop.counters()
+    assert c["watchdog_stops"] == 0 and c["protective_stops"] == 0, c
+    assert loop.log.warnings == []
+
+
+def test_a_watchdog_stop_is_logged_with_its_cause():
+    loop, _ = _loop()
+    loop.log = RecordingLog()
+    now = T0
+    for k in range(100):
+        loop.offer_setpoint(now, (0.3 + 0.0005 * k, 0.15, 0.05), (0.5, 0.0, 0.0), now)
+        loop.tick(now)
+        now += loop.core.dt
+    # Then only setpoints the core refuses (outside the workspace): the watchdog stops the hand.
+    for _ in range(200):
+        loop.offer_setpoint(now, (50.0, 0.15, 0.05), (0.0, 0.0, 0.0), now)
+        loop.tick(now)
+        now += loop.core.dt
+    assert loop.counters()["watchdog_stops"] == 1, loop.counters()
+    assert len(loop.log.warnings) == 1, loop.log.warnings
+    # One arrived in the period that stopped; refused since the last accepted one: every
+    # one from the first out-of-workspace setpoint to the stop (0.1 s at 1 kHz).
+    assert "last setpoint arrived 0 ms ago, the last accepted 101 ms ago" in loop.log.warnings[0], loop.log.warnings
+    assert "rejected_workspace 101" in loop.log.warnings[0], loop.log.warnings

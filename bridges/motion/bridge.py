@@ -323,6 +323,11 @@ class BridgeCore:
         return c
 
     @property
+    def setpoint_arrival(self) -> float:
+        """Arrival (s, the caller's clock) of the last accepted setpoint; -inf before the first."""
+        return self._sp_t
+
+    @property
     def stats(self) -> dict[str, float]:
         """``min_separation_m``, ``min_margin_m`` (separation - S_p) over the periods with a usable human sample."""
         return {"min_separation_m": self._min_sep, "min_margin_m": self._min_margin}

@@ -141,9 +141,9 @@ class MotionLoop:
     ``new_driver(side)`` builds a driver (not started) at that side's resting point, for
     a side change.  ``view`` is the task state the subscriber keeps; ``outboxes`` are the
     command, actual and state publishers (anything with ``send(**fields)``);
-    ``publish_status(now)`` the node's health.  Zenoh's threads hand inputs to ``core``
-    under :attr:`lock`, stamping an accepted setpoint's arrival in ``arrival["new"]``;
-    the node's loop calls :meth:`tick` once per period.
+    ``publish_status(now)`` the node's health.  Zenoh's threads hand inputs over with
+    :meth:`offer_setpoint` and :meth:`offer_human` (under :attr:`lock`); the node's loop
+    calls :meth:`tick` once per period.
     """
 
     def __init__(
@@ -180,6 +180,11 @@ class MotionLoop:
         self.sp_late_in_transit = 0  # gaps > 0.1 s at arrival whose sender stamps were <= 0.1 s apart
         self.sp_gaps = array("d")  # s between consecutive setpoint arrivals at the subscriber (accepted or not)
         self.last_actual: Vec3 | None = None  # the driver's measured tool point after the last period
+        self.last_arrival = math.nan  # monotonic s of the last setpoint at the subscriber (accepted or not)
+        self.newest_arrival = -math.inf  # monotonic s of the newest input stamped by a subscriber
+        self._last_sent = math.nan  # the agent's stamp on the last setpoint (s)
+        self._watchdog_seen = 0
+        self._rejected_at_accept: dict[str, int] = {}  # the core's counters when it last accepted a setpoint
 
     @property
     def relocating(self) -> bool:
@@ -230,16 +235,22 @@ class MotionLoop:
     def tick(self, now: float) -> Command:
         """One control period starting at ``now`` (monotonic s); returns the command sent."""
         with self.lock:
+            # The inputs' ages are judged at no earlier than their newest arrival stamp.
+            # The period's start (``now``) precedes a stamp taken while the loop waited
+            # for the lock or the GIL, and an arrival "from the future" reads as a clock
+            # fault: a false watchdog stop, and a false protective stop for the hand.
+            judged_at = max(now, self.newest_arrival)
             new_side = self.view.sides.get(self.me)
             if self.begin_side_change(new_side):
                 self.log.info("side change to %s: stopping to relocate", new_side)
-            cmd = self.core.step(now, self.last_actual)
+            cmd = self.core.step(judged_at, self.last_actual)
             if self.relocate_if_at_rest(cmd):
                 self.log.info("relocated to side %s", self.side)
                 # The new driver gets the re-seated core's command (its own pose, at rest),
                 # not the old side's last one.
                 cmd = self.core.last_command
             arrived, self.arrival["new"] = self.arrival["new"], None
+            self._log_watchdog(judged_at)
         driver = self.driver
         joints = cmd.joints
         if joints is not None:
@@ -270,6 +281,46 @@ class MotionLoop:
             self._publish_state(now, cmd)
         self.step_cost.append(time.monotonic() - now)
         return cmd
+
+    def offer_setpoint(self, now: float, p: Any, vel: Any, sent: Any) -> None:
+        """A setpoint that arrived at ``now`` (monotonic s), stamped ``sent`` by the agent (s)."""
+        with self.lock:
+            if math.isfinite(self.last_arrival):
+                gap = now - self.last_arrival
+                self.sp_gaps.append(gap)
+                # Sent in time but arrived late: the delay is in transit or in this process.
+                if gap > 0.1 and isinstance(sent, float) and sent - self._last_sent <= 0.1:
+                    self.sp_late_in_transit += 1
+            self.last_arrival = self.newest_arrival = now
+            self._last_sent = sent if isinstance(sent, float) else math.nan
+            if self.relocating:
+                return  # braking to rest before the robot changes sides: no new targets
+            if self.core.offer_setpoint(now, p, vel):
+                self._rejected_at_accept = self.core.counters
+                if self.arrival["new"] is None:
+                    self.arrival["new"] = now
+
+    def offer_human(self, now: float, p: Any, vel: Any) -> None:
+        """A tracker sample of the human's hand that arrived at ``now`` (monotonic s)."""
+        with self.lock:
+            self.newest_arrival = now
+            self.core.offer_human(now, p, vel)
+
+    def _log_watchdog(self, now: float) -> None:
+        """Say why, when the core counts a watchdog stop: a fault a cell logs with its cause."""
+        stops = self.core.counters["watchdog_stops"]
+        if stops > self._watchdog_seen:
+            counters = self.core.counters
+            refused = {
+                k: v - self._rejected_at_accept.get(k, 0) for k, v in counters.items() if k.startswith("rejected_")
+            }
+            self.log.warning(
+                "watchdog stop: last setpoint arrived %.0f ms ago, the last accepted %.0f ms ago; refused since: %s",
+                (now - self.last_arrival) * 1e3,
+                (now - self.core.setpoint_arrival) * 1e3,
+                ", ".join(f"{k} {v}" for k, v in refused.items() if v) or "none",
+            )
+        self._watchdog_seen = stops
 
     def _publish_state(self, now: float, cmd: Command) -> None:
         sep = cmd.separation_m if math.isfinite(cmd.separation_m) else 1000.0
@@ -373,32 +424,16 @@ def run(args: argparse.Namespace) -> int:
     loop = MotionLoop(
         me, core, driver, side, new_driver, view, outboxes, node.publish_status, args.actual_every, node.log
     )
-    lock, arrival = loop.lock, loop.arrival
 
     # The subscribers only hand the decoded messages over, under the loop's lock.
-    last_arrival = [math.nan, math.nan]  # arrival (monotonic s) and sender's stamp of the last setpoint
-
     def on_setpoint(key: str, msg: Any) -> None:
-        now = time.monotonic()
-        with lock:
-            if math.isfinite(last_arrival[0]):
-                gap = now - last_arrival[0]
-                loop.sp_gaps.append(gap)
-                # Sent in time but arrived late: the delay is in transit or in this process.
-                if gap > 0.1 and isinstance(msg.t, float) and msg.t - last_arrival[1] <= 0.1:
-                    loop.sp_late_in_transit += 1
-            last_arrival[0], last_arrival[1] = now, msg.t
-            if loop.relocating:
-                return  # braking to rest before the robot changes sides: no new targets
-            if core.offer_setpoint(now, msg.p, msg.vel) and arrival["new"] is None:
-                arrival["new"] = now
+        loop.offer_setpoint(time.monotonic(), msg.p, msg.vel, msg.t)
 
     def on_human(key: str, msg: Any) -> None:
-        with lock:
-            core.offer_human(time.monotonic(), msg.p, msg.vel or None)
+        loop.offer_human(time.monotonic(), msg.p, msg.vel or None)
 
     def on_state(key: str, msg: Any) -> None:
-        with lock:
+        with loop.lock:
             view.apply(msg)
 
     node.subscribe(c.Kind.AGENT_SETPOINT, c.agent_setpoint_key(table, me), on_setpoint)
