@@ -43,7 +43,11 @@ from papac_net.task.view import TaskView
 from papac_net.wire import contract as c
 from papac_net.wire.session import add_zenoh_args
 
-SPIN_S = 0.0003  # wake this long before a deadline and spin: sleep overshoots ~0.1 ms
+#: Wake this long (s) before a deadline and spin the rest.  At the default priority a
+#: sleep overshoots by ~0.1 ms and more; at SCHED_FIFO the kernel grants no timer slack
+#: and wakes the thread within tens of us, so a short spin keeps the jitter and leaves
+#: the other processes the core (0.3 ms of spin is 30% of a core at 1 kHz).
+SPIN_S = {"default": 0.0003, "realtime": 0.00005}
 STATE_PERIOD_S = 0.02
 # A command this close to v = a = 0 is at rest: ruckig's stops end within rounding of zero.
 REST_EPS = 1e-9
@@ -106,8 +110,8 @@ class Pacer:
     period is counted and not caught up (no burst of periods after a stall).
     """
 
-    def __init__(self, period: float) -> None:
-        self.period = period
+    def __init__(self, period: float, spin_s: float = SPIN_S["default"]) -> None:
+        self.period, self.spin_s = period, spin_s
         self.deadline = time.monotonic()
         self.misses = 0
         self.periods = array("d")  # s between the starts of consecutive periods; compact: 1 kHz for a whole session
@@ -117,7 +121,7 @@ class Pacer:
     def wait(self) -> float:
         """Block until the next deadline; return the period's start (monotonic s)."""
         self.deadline += self.period
-        sleep = self.deadline - time.monotonic() - SPIN_S
+        sleep = self.deadline - time.monotonic() - self.spin_s
         if sleep > 0:
             time.sleep(sleep)
         while time.monotonic() < self.deadline:
@@ -442,14 +446,16 @@ def run(args: argparse.Namespace) -> int:
 
     gc.freeze()  # what exists now is never collected: shorter pauses in the loop
     sys.setswitchinterval(0.0002)  # hand the GIL over quickly between loop and callbacks
+    spin = SPIN_S["default"]
     if not args.no_realtime:
         try:
             # A 1 kHz loop on a shared machine misses deadlines when preempted; real-time
             # priority is what control loops on Linux use.  Needs root or CAP_SYS_NICE.
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+            spin = SPIN_S["realtime"]
         except (PermissionError, OSError, AttributeError) as e:
             node.log.warning("no real-time priority (%s): expect more missed deadlines", e)
-    pacer = Pacer(period)
+    pacer = Pacer(period, spin)
     node.log.info("motion bridge for %s: driver %s at %.0f Hz", me, args.driver, rate)
     try:
         while not node.stopping.is_set():
