@@ -374,7 +374,7 @@ class SimArm(MujocoJointArm):
         return goal
 
 
-ARMS = ("ur5e",)
+ARMS = ("ur5e", "panda")
 """The simulated arms ``make`` builds (option ``arm``)."""
 
 
@@ -386,4 +386,8 @@ def make(side: str, start: tuple[float, float, float], period_s: float, options:
     arm = options.get("arm", "ur5e")
     if arm == "ur5e":
         return SimArm(side=side, period_s=period_s, start=start)
+    if arm == "panda":
+        from bridges.motion.drivers.sim_panda import SimPanda  # imports this module
+
+        return SimPanda(side=side, period_s=period_s, start=start)
     raise ValueError(f"arm: expected one of {', '.join(ARMS)}, got {arm!r}")
