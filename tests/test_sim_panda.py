@@ -237,7 +237,7 @@ def test_ik_is_continuous_along_straight_lines_between_task_points(side: str) ->
                 q_next = arm.ik(p, q)
                 worst = max(worst, max(abs(a - b) for a, b in zip(q, q_next)))
                 q = q_next
-    assert worst < 0.05, worst
+    assert worst < 0.05, worst  # measured 0.012 rad
 
 
 def test_unreachable_setpoints_get_a_best_effort_within_limits() -> None:
@@ -305,7 +305,7 @@ def test_physics_tracks_a_ruckig_joint_trajectory(side: str) -> None:
     ratio = np.abs(np.array(qd)) / np.array(jl.max_velocity)
     assert ratio.max() > 0.95  # the limits bound
     assert np.all(np.abs(np.array(qvel)) <= np.array(jl.max_velocity) * 1.02)
-    assert np.max(track) < 0.001, np.max(track)  # measured 0.19 mm
+    assert np.max(track) < 0.001, np.max(track)  # measured 0.16 mm
     assert math.dist(arm.actual(), tour[-1]) < 0.001
     axis = arm.tool_axis()
     assert axis[2] < -0.9999

@@ -27,8 +27,9 @@
   estimate).  Joint speed, acceleration and jerk limits: enforced by the bridge's
   joint-space smoothing (sim_panda.py has them, from the data sheet).
 
-  Mount: the "base" body sits at the world origin here; a driver moves it to its mount
-  pose (no mount is settled yet: docs/drivers.md, "A second arm").  Contacts are off.
+  Mount: the "base" body sits at the world origin here; sim_panda.py moves it to its
+  mount pose and the "tcp" site to its tool length (docs/drivers.md, "The simulated
+  Panda").  Contacts are off.
   Servo: one "general" actuator per joint, force = kp (ctrl - q) - kv qdot, gravity
   compensated (gravcomp); a driver adds velocity and inverse-dynamics feed-forward
   through ctrl (mjarm.py).
