@@ -300,7 +300,16 @@ def test_the_motion_loop_commands_joints_publishes_them_and_relocates_the_arm():
     view = SimpleNamespace(sides={})
     boxes = (_Outbox(), _Outbox(), _Outbox())
     loop = MotionLoop(
-        "papac", core, first, "A", new_driver, view, boxes, lambda now: None, 4, SimpleNamespace(info=print)
+        "papac",
+        core,
+        first,
+        "A",
+        new_driver,
+        view,
+        boxes,
+        lambda now: None,
+        4,
+        SimpleNamespace(info=print, warning=print),  # fmt: skip
     )
     setpoints = _tour_setpoints(TOUR[:3])
     i = 0

@@ -198,3 +198,13 @@ def test_a_watchdog_stop_is_logged_with_its_cause():
     # one from the first out-of-workspace setpoint to the stop (0.1 s at 1 kHz).
     assert "last setpoint arrived 0 ms ago, the last accepted 101 ms ago" in loop.log.warnings[0], loop.log.warnings
     assert "rejected_workspace 101" in loop.log.warnings[0], loop.log.warnings
+
+
+def test_a_setpoint_gap_near_the_watchdogs_bound_is_logged_with_the_senders_gap():
+    loop, _ = _loop()
+    loop.log = RecordingLog()
+    p, v = (0.3, 0.15, 0.05), (0.0, 0.0, 0.0)
+    loop.offer_setpoint(T0, p, v, 100.0)
+    loop.offer_setpoint(T0 + 0.03, p, v, 100.03)  # within bounds: nothing said
+    loop.offer_setpoint(T0 + 0.09, p, v, 100.04)  # sent 10 ms after the last, arrived 60 ms after
+    assert loop.log.warnings == ["setpoint gap of 60 ms at the bridge; sent 10 ms apart"], loop.log.warnings

@@ -49,6 +49,7 @@ from papac_net.wire.session import add_zenoh_args
 #: the other processes the core (0.3 ms of spin is 30% of a core at 1 kHz).
 SPIN_S = {"default": 0.0003, "realtime": 0.00005}
 STATE_PERIOD_S = 0.02
+GAP_LOG_S = 0.05  # s: setpoints arriving further apart than this are logged
 # A command this close to v = a = 0 is at rest: ruckig's stops end within rounding of zero.
 REST_EPS = 1e-9
 
@@ -288,21 +289,24 @@ class MotionLoop:
 
     def offer_setpoint(self, now: float, p: Any, vel: Any, sent: Any) -> None:
         """A setpoint that arrived at ``now`` (monotonic s), stamped ``sent`` by the agent (s)."""
+        gap = sent_gap = math.nan
         with self.lock:
             if math.isfinite(self.last_arrival):
                 gap = now - self.last_arrival
                 self.sp_gaps.append(gap)
+                sent_gap = sent - self._last_sent if isinstance(sent, float) else math.nan
                 # Sent in time but arrived late: the delay is in transit or in this process.
-                if gap > 0.1 and isinstance(sent, float) and sent - self._last_sent <= 0.1:
+                if gap > 0.1 and sent_gap <= 0.1:
                     self.sp_late_in_transit += 1
             self.last_arrival = self.newest_arrival = now
             self._last_sent = sent if isinstance(sent, float) else math.nan
-            if self.relocating:
-                return  # braking to rest before the robot changes sides: no new targets
-            if self.core.offer_setpoint(now, p, vel):
-                self._rejected_at_accept = self.core.counters
-                if self.arrival["new"] is None:
-                    self.arrival["new"] = now
+            if not self.relocating:  # (relocating: braking to rest before the side change, no new targets)
+                if self.core.offer_setpoint(now, p, vel):
+                    self._rejected_at_accept = self.core.counters
+                    if self.arrival["new"] is None:
+                        self.arrival["new"] = now
+        if gap > GAP_LOG_S:  # half the watchdog's bound: what a stop would be made of, with whose delay it was
+            self.log.warning("setpoint gap of %.0f ms at the bridge; sent %.0f ms apart", gap * 1e3, sent_gap * 1e3)
 
     def offer_human(self, now: float, p: Any, vel: Any) -> None:
         """A tracker sample of the human's hand that arrived at ``now`` (monotonic s)."""
