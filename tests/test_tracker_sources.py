@@ -1,5 +1,6 @@
 """Tracker sources: replay timing, OSC from python-osc's own client, the simulated human."""
 
+import math
 import time
 
 import pytest
@@ -112,3 +113,35 @@ def test_a_sim_output_replays_as_the_tracked_person(tmp_path):
     assert [(s.actor, s.p) for s in src.poll(0.0, World())] == [("human", (0.1, 0.7, 0.0))]
     with pytest.raises(ValueError, match="no samples for actor 'human'"):
         replay.make(argparse.Namespace(file=f, actor="human", from_actor=None, loop=False))
+
+
+def test_with_an_arm_at_the_table_the_sim_person_walks_round_and_waits_for_room():
+    from bridges.tracker.sources.sim import ROOM_M, WALK_MAX_S, WALK_S
+
+    layout = Layout()
+    a_rest = layout.side("A").rest_centre
+    src = SimHumanSource("human", ModelParams(), layout, seed=1, rate_hz=100.0)
+    w = World(phase="pause", trial=0, sides={"human": "B", "papac": "A"}, agent_present=True, bridged=True)
+    w.agent_hand = (*a_rest, 0.0, 0.0)
+    t = 1000.0
+
+    def run(seconds):
+        nonlocal t
+        out = []
+        for _ in range(int(seconds / 0.001)):
+            t += 0.001
+            out += src.poll(t, w)
+        return out
+
+    run(0.2)
+    w.sides = {"human": "A", "papac": "B"}  # a new block: the sides swap
+    walk = run(WALK_S + 0.5)  # the arm's hand still on side A's resting place
+    assert walk and all(s.p[0] > layout.length / 2 for s in walk), "the hand stayed off the table"
+    w.agent_hand = (a_rest[0], a_rest[1] + ROOM_M + 0.05, 0.0, 0.0)  # it has made room
+    back = run(0.05)
+    assert math.dist(back[-1].p[:2], a_rest) < 0.3, back[-1]  # at the new side's resting region
+    # Without room it comes back anyway after WALK_MAX_S.
+    w.sides, w.agent_hand = {"human": "B", "papac": "A"}, (*layout.side("B").rest_centre, 0.0, 0.0)
+    off = run(WALK_MAX_S - 0.1)
+    assert all(s.p[0] > layout.length / 2 for s in off)
+    assert run(0.2)[-1].p[0] < layout.length / 2
