@@ -269,6 +269,31 @@ def _counter(bw: BridgeWatch, name: str) -> int:
     return bw.last_state().counters[name]
 
 
+def _resume_with_one_stream_held(relay: Relay, bw: BridgeWatch, sender: Any, back: str, held: str) -> float:
+    """Restore the cut link with ``sender`` (the process behind the ``held`` counter's
+    stream) stopped: the ``back`` stream's samples arrive and the hand stays held; once
+    ``sender`` continues, the hand tracks again, on a fresh ``held`` sample.  Returns the
+    time from the continue to tracking (s)."""
+    before = {name: _counter(bw, name) for name in (back, held)}
+    sender.send_signal(signal.SIGSTOP)
+    try:
+        accepted = relay.accepted
+        relay.resume()
+        assert wait_for(lambda: relay.accepted > accepted, 5), "the bridge never reconnected through the relay"
+        assert wait_for(lambda: _counter(bw, back) > before[back], 5), f"{back} never moved on"
+        t0 = time.time()
+        time.sleep(0.4)
+        _held(bw, t0, time.time())
+        assert _counter(bw, held) == before[held]
+    finally:
+        sender.send_signal(signal.SIGCONT)
+    t_cont = time.time()
+    assert wait_for(lambda: bw.tracking_since(t_cont), 5), [m.mode for _, m in bw.states_after(t_cont)]
+    ts, first = bw.tracking_since(t_cont)
+    assert first.counters[held] > before[held], f"resumed without a fresh sample ({held})"
+    return ts - t_cont
+
+
 def test_motion_bridge_link_cut_stops_in_time_and_resumes_only_on_fresh_setpoints_and_human(
     procs, tmp_path, sessions, watch
 ):
@@ -292,47 +317,14 @@ def test_motion_bridge_link_cut_stops_in_time_and_resumes_only_on_fresh_setpoint
 
     # Cut 1, then only setpoints come back (the tracker is stopped): the hand stays held.
     figures["cut1"] = _cut_and_measure_stop(relay, bw, limits, timeout_s)
-    human_before, sp_before = _counter(bw, "human_accepted"), _counter(bw, "setpoints_accepted")
-    tracker = procs.procs["tracker"]
-    tracker.send_signal(signal.SIGSTOP)
-    try:
-        accepted = relay.accepted
-        relay.resume()
-        assert wait_for(lambda: relay.accepted > accepted, 5), "the bridge never reconnected through the relay"
-        assert wait_for(lambda: _counter(bw, "setpoints_accepted") > sp_before, 5), "setpoints never came back"
-        t0 = time.time()
-        time.sleep(0.4)
-        _held(bw, t0, time.time())
-        assert _counter(bw, "human_accepted") == human_before
-    finally:
-        tracker.send_signal(signal.SIGCONT)
-    t_cont = time.time()
-    assert wait_for(lambda: bw.tracking_since(t_cont), 5), [m.mode for _, m in bw.states_after(t_cont)]
-    ts, first = bw.tracking_since(t_cont)
-    assert first.counters["human_accepted"] > human_before, "resumed without a fresh human sample"
-    figures["cut1"]["resume_after_human_s"] = ts - t_cont
-
+    figures["cut1"]["resume_after_human_s"] = _resume_with_one_stream_held(
+        relay, bw, procs.procs["tracker"], back="setpoints_accepted", held="human_accepted"
+    )
     # Cut 2, then only human samples come back (the agent is stopped): the hand stays held.
     figures["cut2"] = _cut_and_measure_stop(relay, bw, limits, timeout_s)
-    human_before, sp_before = _counter(bw, "human_accepted"), _counter(bw, "setpoints_accepted")
-    agent = procs.procs["agent"]
-    agent.send_signal(signal.SIGSTOP)
-    try:
-        accepted = relay.accepted
-        relay.resume()
-        assert wait_for(lambda: relay.accepted > accepted, 5), "the bridge never reconnected through the relay"
-        assert wait_for(lambda: _counter(bw, "human_accepted") > human_before, 5), "human samples never came back"
-        t0 = time.time()
-        time.sleep(0.4)
-        _held(bw, t0, time.time())
-        assert _counter(bw, "setpoints_accepted") == sp_before
-    finally:
-        agent.send_signal(signal.SIGCONT)
-    t_cont = time.time()
-    assert wait_for(lambda: bw.tracking_since(t_cont), 5), [m.mode for _, m in bw.states_after(t_cont)]
-    ts, first = bw.tracking_since(t_cont)
-    assert first.counters["setpoints_accepted"] > sp_before, "resumed without a fresh setpoint"
-    figures["cut2"]["resume_after_setpoints_s"] = ts - t_cont
+    figures["cut2"]["resume_after_setpoints_s"] = _resume_with_one_stream_held(
+        relay, bw, procs.procs["agent"], back="human_accepted", held="setpoints_accepted"
+    )
 
     assert wait_exit(procs.procs["task"], 180) == 0, procs.log("task")[-3000:]
     _session_recorded_once(rec, trials)

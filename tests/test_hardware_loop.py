@@ -5,6 +5,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 from netutil import records
 
@@ -26,11 +27,27 @@ def tail_crossings(path, side: str) -> int:
     return n
 
 
+def running_nodes() -> str:
+    """The command lines of papac processes running now (from /proc), one per line."""
+    found = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            args = cmdline.read_bytes().split(b"\0")
+        except OSError:  # gone meanwhile
+            continue
+        if b"papac_net.cli" in args:
+            found.append(" ".join(a.decode(errors="replace") for a in args).strip())
+    return "\n".join(found)
+
+
 def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch):
     # 32 trials asked, >= 30 must complete: a trial the arm cannot finish within the
     # task's 20 s (docs/fidelity.md, bridge section) is recorded, not hidden; the safety
     # figures below must hold for every one of them.
     watch.add_dir(tmp_path / "run")  # the nodes' logs: a traceback in any fails the test
+    # Nodes another test left running would compete for the two cores at real-time
+    # priority: named in the failure message, if any.
+    strays = running_nodes()
     out = subprocess.run(
         [
             sys.executable,
@@ -63,8 +80,10 @@ def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch
         "protective_stops", "watchdog_stops", "tracking_error_p99_m", "tracking_error_max_m", "bridge_loop",
         "restarts", "setpoint_gap_max_ms", "setpoint_gaps_over_100ms", "setpoint_gaps_late_in_transit",
         "separation_violation_examples")})  # fmt: skip
-    # The bridge logs each watchdog stop with its cause (arrivals, refusals).
-    why += "".join(ln for ln in (tmp_path / "run" / "bridge.log").read_text().splitlines(True) if "watchdog stop" in ln)
+    # The bridge logs each watchdog stop with its cause (arrivals, refusals), and gaps over 50 ms.
+    log = (tmp_path / "run" / "bridge.log").read_text()
+    why += "".join(ln for ln in log.splitlines(True) if "watchdog stop" in ln or "setpoint gap" in ln)
+    why += f"\nnodes already running when the test began: {strays or 'none'}"
     assert s["commands_checked"] > 30 * 1000, why
     assert s["limit_violations"] == 0, why
     assert s["separation_violations"] == 0, why
