@@ -1,13 +1,14 @@
 """The motion node's period (MotionLoop): commands, publishing and the side change, with fake I/O."""
 
 import math
+import threading
 from types import SimpleNamespace
 
 import pytest
 
 from bridges.motion.bridge import BridgeConfig, BridgeCore, Command, Mode
 from bridges.motion.limits import MotionLimits
-from bridges.motion.node import MotionLoop
+from bridges.motion.node import MotionLoop, Pacer
 from bridges.motion.separation import SeparationConfig
 
 REST = {"A": (0.3, 0.15, 0.0), "B": (0.3, 0.686, 0.0)}
@@ -208,3 +209,35 @@ def test_a_setpoint_gap_near_the_watchdogs_bound_is_logged_with_the_senders_gap(
     loop.offer_setpoint(T0 + 0.03, p, v, 100.03)  # within bounds: nothing said
     loop.offer_setpoint(T0 + 0.09, p, v, 100.04)  # sent 10 ms after the last, arrived 60 ms after
     assert loop.log.warnings == ["setpoint gap of 60 ms at the bridge; sent 10 ms apart"], loop.log.warnings
+
+
+def test_the_stats_at_exit_do_not_break_a_subscriber_still_delivering():
+    # At exit the node computes its figures while a Zenoh thread may still hand over a
+    # setpoint: numpy holding the gaps' buffer made that append raise (a traceback in the
+    # bridge's log).  A feeder thread appends throughout twenty computations.
+    loop, _ = _loop()
+    loop.log = RecordingLog()
+    loop.sp_gaps.extend([0.008] * 300_000)  # a long session's worth: numpy takes its time
+    errors: list[BaseException] = []
+    stop = threading.Event()
+
+    def feed() -> None:
+        t = T0
+        while not stop.is_set():
+            try:
+                loop.offer_setpoint(t, (0.3, 0.15, 0.05), Z, t)
+            except BaseException as e:  # noqa: BLE001 - the test reports whatever it was
+                errors.append(e)
+                return
+            t += 0.008
+
+    feeder = threading.Thread(target=feed)
+    feeder.start()
+    try:
+        for _ in range(20):
+            figures = loop.stats(Pacer(0.001), 1000.0)
+    finally:
+        stop.set()
+        feeder.join()
+    assert errors == [], errors
+    assert figures["setpoint_gap_max_ms"] >= 8.0

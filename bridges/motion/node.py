@@ -76,7 +76,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
         "--arm",
         type=identifier,
         default=None,
-        help="which arm a simulated-arm driver simulates (sim-arm: ur5e, the default); "
+        help="which arm a simulated-arm driver simulates (sim-arm: ur5e, the default, or panda); "
         "the same as --driver-option arm=NAME",
     )
     p.add_argument(
@@ -359,6 +359,10 @@ class MotionLoop:
     def stats(self, pacer: Pacer, rate: float) -> dict[str, Any]:
         """Timing and tracking figures of the session (ms, us, m); percentiles by numpy."""
         n, period, periods, misses = self.n, 1.0 / rate, pacer.periods, pacer.misses
+        # The subscriber may still append setpoint gaps: numpy must work on a copy, as an
+        # array that exports its buffer (np.asarray) refuses to grow (BufferError there).
+        with self.lock:
+            gaps, late_in_transit = self.sp_gaps.tolist(), self.sp_late_in_transit
         return {
             "periods": n,
             "rate_hz": rate,
@@ -373,10 +377,10 @@ class MotionLoop:
             "loop_work_p99_us": percentile(self.step_cost, 99) * 1e6,
             "setpoint_to_command_p50_ms": percentile(self.sp_latency, 50) * 1e3,
             "setpoint_to_command_p99_ms": percentile(self.sp_latency, 99) * 1e3,
-            "setpoint_gap_p99_ms": percentile(self.sp_gaps, 99) * 1e3,
-            "setpoint_gap_max_ms": max(self.sp_gaps, default=math.nan) * 1e3,
-            "setpoint_gaps_over_100ms": sum(1 for g in self.sp_gaps if g > 0.1),
-            "setpoint_gaps_late_in_transit": self.sp_late_in_transit,
+            "setpoint_gap_p99_ms": percentile(gaps, 99) * 1e3,
+            "setpoint_gap_max_ms": max(gaps, default=math.nan) * 1e3,
+            "setpoint_gaps_over_100ms": sum(1 for g in gaps if g > 0.1),
+            "setpoint_gaps_late_in_transit": late_in_transit,
             "tracking_error_p99_m": percentile(self.tracking, 99),
             "tracking_error_max_m": max(self.tracking, default=math.nan),
             "counters": self.counters(),
