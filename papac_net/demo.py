@@ -319,7 +319,7 @@ def add_driver_args(p: argparse.ArgumentParser) -> None:
         "--arm",
         type=identifier,
         default=None,
-        help="with a simulated-arm driver: which arm (passed to the motion bridge)",
+        help="with a simulated-arm driver: which arm, ur5e (the default) or panda (passed to the motion bridge)",
     )
 
 
