@@ -323,6 +323,11 @@ class BridgeCore:
         return c
 
     @property
+    def watchdog_stops(self) -> int:
+        """The ``watchdog_stops`` counter, without copying every counter (read each period)."""
+        return self._counters["watchdog_stops"]
+
+    @property
     def setpoint_arrival(self) -> float:
         """Arrival (s, the caller's clock) of the last accepted setpoint; -inf before the first."""
         return self._sp_t

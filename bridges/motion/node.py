@@ -316,7 +316,7 @@ class MotionLoop:
 
     def _log_watchdog(self, now: float) -> None:
         """Say why, when the core counts a watchdog stop: a fault a cell logs with its cause."""
-        stops = self.core.counters["watchdog_stops"]
+        stops = self.core.watchdog_stops
         if stops > self._watchdog_seen:
             counters = self.core.counters
             refused = {

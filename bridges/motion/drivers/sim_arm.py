@@ -144,10 +144,12 @@ def ur5e_joint_limits(lower: Sequence[float], upper: Sequence[float], tool_lengt
     )
 
 
-class SimArm(MujocoJointArm):
-    """Simulated UR5e-like arm on the table, following Cartesian tool-point setpoints
+class TableArm(MujocoJointArm):
+    """A simulated arm on the table, following Cartesian tool-point setpoints
     (``command``) or the bridge's joint trajectory (``command_joints``, the joint-space
-    capability of ``JointDriver``).
+    capability of ``JointDriver``).  A subclass is one arm: its model, data-sheet
+    limits, mount and keep-out (the class attributes and hooks below) and its
+    closed-form tool-down IK (``_goal``).
 
     ``side``: which edge the arm is mounted at ("A" or "B"); sets the default base pose
     and start point (side B mirrors side A).  ``period_s``: control period and physics
@@ -175,17 +177,15 @@ class SimArm(MujocoJointArm):
             )
         if not 0.0 <= tool_length <= 0.3:
             raise ValueError(f"tool_length: expected 0..0.3 m, got {tool_length}")
-        bx, by, yaw = default_base_pose(side) if base_pose is None else check_vec3("base_pose", base_pose)
+        bx, by, yaw = self._default_base_pose(side) if base_pose is None else check_vec3("base_pose", base_pose)
         self.side = side
-        self.name = f"sim_arm:{side}"
+        self.name = f"{self.name_prefix}:{side}"
         self.period_s = float(period_s)
         self.base_pose = (bx, by, yaw)
         self.tool_length = float(tool_length)
-        # Go round the base on the table side: the tail points along the base frame's x
-        # axis, away from where the arm reaches (it reaches along -x), toward its edge.
-        self.keep_out = KeepOut(bx, by, KEEP_OUT_REPORTED, math.cos(yaw), math.sin(yaw))
+        self.keep_out = self._keep_out_zone(bx, by, yaw)
 
-        m = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+        m = mujoco.MjModel.from_xml_path(str(self.model_path))
         m.opt.timestep = self.period_s
         base = m.body("base").id
         m.body_pos[base] = (bx, by, 0.0)
@@ -196,31 +196,56 @@ class SimArm(MujocoJointArm):
         self.data = mujoco.MjData(m)
 
         self._cos, self._sin = math.cos(yaw), math.sin(yaw)
-        self._wrist_up = tool_length + D6  # wrist 3's centre sits this far above the tool point
+        self._wrist_up = self._wrist_height(tool_length)
         # Per-joint constants as plain float lists (see _follow).
         self._lo = (m.jnt_range[:, 0] + _LIMIT_MARGIN).tolist()
         self._hi = (m.jnt_range[:, 1] - _LIMIT_MARGIN).tolist()
-        self._v_max = JOINT_SPEED_LIMIT.tolist()
-        self._dv_max = (JOINT_ACCEL_LIMIT * self.period_s).tolist()
-        self._brake_k = np.sqrt(2.0 * JOINT_ACCEL_LIMIT).tolist()
-        self._deadbeat_gap = (2.0 * JOINT_ACCEL_LIMIT * self.period_s**2).tolist()
+        speed, accel = self.joint_speed_limit, self.joint_accel_limit
+        self._v_max = speed.tolist()
+        self._dv_max = (accel * self.period_s).tolist()
+        self._brake_k = np.sqrt(2.0 * accel).tolist()
+        self._deadbeat_gap = (2.0 * accel * self.period_s**2).tolist()
         # ctrl = q_ref + (kv / kp) qdot_ref turns the PD loop kp (ctrl - q) - kv qdot into
         # kp (q_ref - q) + kv (qdot_ref - qdot): a velocity feed-forward with one actuator.
         self._ff = (-m.actuator_biasprm[:, 2] / m.actuator_gainprm[:, 0]).tolist()
 
         if start is None:
             start = REST_A if side == "A" else mirror(REST_A)
-        self._q_ref = self._goal(check_vec3("start", start), [0.0] * 6)
-        self._v_ref = [0.0] * 6
+        self._q_ref = self._goal(check_vec3("start", start), [0.0] * m.njnt)
+        self._v_ref = [0.0] * m.njnt
         self._goal_prev = self._q_ref
         d = self.data
         d.qpos[:] = self._q_ref
         d.ctrl[:] = self._q_ref
         mujoco.mj_forward(m, d)
         self._running = False
-        self.arm = "ur5e"
-        self.joint_limits = ur5e_joint_limits(m.jnt_range[:, 0], m.jnt_range[:, 1], self.tool_length)
+        self.joint_limits = self._limits(m.jnt_range[:, 0], m.jnt_range[:, 1], self.tool_length)
         self._init_joint_space()
+
+    # -- what each arm supplies -----------------------------------------------------
+
+    arm: str  # its name (``make``'s option ``arm``)
+    name_prefix: str  # the driver's name, before ":side"
+    model_path: Path  # its MJCF
+    joint_speed_limit: np.ndarray  # rad/s per joint, the data sheet's
+    joint_accel_limit: np.ndarray  # rad/s^2 per joint, what the joint reference may ask
+
+    def _default_base_pose(self, side: str) -> tuple[float, float, float]:
+        raise NotImplementedError
+
+    def _keep_out_zone(self, bx: float, by: float, yaw: float) -> KeepOut:
+        raise NotImplementedError
+
+    def _wrist_height(self, tool_length: float) -> float:
+        """Height (m) of the IK's wrist point over the tool point's, less any fixed offset."""
+        raise NotImplementedError
+
+    def _limits(self, lower: Sequence[float], upper: Sequence[float], tool_length: float) -> JointLimits:
+        raise NotImplementedError
+
+    def _goal(self, target: Sequence[float], near: list[float]) -> list[float]:
+        """Joint positions (rad) putting the tool point at ``target`` (table frame), tool down, nearest ``near``."""
+        raise NotImplementedError
 
     # -- Driver interface -----------------------------------------------------------
 
@@ -271,7 +296,7 @@ class SimArm(MujocoJointArm):
 
     @property
     def q(self) -> np.ndarray:
-        """Simulated joint positions (rad), UR order: pan, lift, elbow, wrist 1-3."""
+        """Simulated joint positions (rad), in the model's joint order."""
         return self.data.qpos.copy()
 
     @property
@@ -288,7 +313,7 @@ class SimArm(MujocoJointArm):
         """Unit tool axis (table frame) of the simulated arm; (0, 0, -1) is pointing down."""
         return self.data.site_xmat[self._tcp].reshape(3, 3)[:, 2].copy()
 
-    # -- IK -------------------------------------------------------------------------
+    # -- the joint reference --------------------------------------------------------
 
     def _follow(self, goal: list[float]) -> tuple[list[float], list[float]]:
         """Next joint reference (rad) and its velocity (rad/s), one period toward ``goal``.
@@ -296,9 +321,10 @@ class SimArm(MujocoJointArm):
         Moves with the goal's own velocity plus a correction that closes the gap left
         behind it in one step when small and at the braking rate sqrt(2 a gap) when
         large (arriving without overshoot).  Every limit scales the whole joint velocity,
-        never one joint: tool-down is linear in q (q2 + q3 + q4 = q5 = -pi/2), so a
-        reference that moves along a joint-space line between tool-down goals keeps the
-        tool down.  Plain floats: numpy's per-call overhead dominates on six numbers.
+        never one joint: tool-down is linear in q for both arms (UR5e q2 + q3 + q4 = q5 =
+        -pi/2; Panda q3 = q5 = 0, q6 = q2 - q4), so a reference that moves along a
+        joint-space line between tool-down goals keeps the tool down.  Plain floats:
+        numpy's per-call overhead dominates on six or seven numbers.
         """
         dt = self.period_s
         q_old, v_old, goal_prev = self._q_ref, self._v_ref, self._goal_prev
@@ -322,6 +348,39 @@ class SimArm(MujocoJointArm):
 
         q_new = [min(max(q + w * dt, lo), hi) for q, w, lo, hi in zip(q_old, v, self._lo, self._hi)]
         return q_new, [(qn - q) / dt for qn, q in zip(q_new, q_old)]
+
+
+class SimArm(TableArm):
+    """Simulated UR5e-like arm on the table (``TableArm``).
+
+    ``side``: which edge the arm is mounted at ("A" or "B"); sets the default base pose
+    and start point (side B mirrors side A).  ``period_s``: control period and physics
+    timestep (s); the servo gains are tuned for 0.5-4 ms.  ``base_pose``: (x m, y m,
+    yaw rad) of the base in the table frame, overriding the side's default.
+    ``tool_length``: tool point beyond the flange along the tool axis (m).  ``start``:
+    initial tool point (m, table frame), default the side's resting-region centre; the
+    arm is put there at construction, at rest, tool pointing down.
+    """
+
+    arm = "ur5e"
+    name_prefix = "sim_arm"
+    model_path = MODEL_PATH
+    joint_speed_limit = JOINT_SPEED_LIMIT
+    joint_accel_limit = JOINT_ACCEL_LIMIT
+
+    def _default_base_pose(self, side: str) -> tuple[float, float, float]:
+        return default_base_pose(side)  # type: ignore[arg-type]
+
+    def _keep_out_zone(self, bx: float, by: float, yaw: float) -> KeepOut:
+        # Go round the base on the table side: the tail points along the base frame's x
+        # axis, away from where the arm reaches (it reaches along -x), toward its edge.
+        return KeepOut(bx, by, KEEP_OUT_REPORTED, math.cos(yaw), math.sin(yaw))
+
+    def _wrist_height(self, tool_length: float) -> float:
+        return tool_length + D6  # wrist 3's centre sits this far above the tool point
+
+    def _limits(self, lower: Sequence[float], upper: Sequence[float], tool_length: float) -> JointLimits:
+        return ur5e_joint_limits(lower, upper, tool_length)
 
     def _goal(self, target: Vec3, near: list[float]) -> list[float]:
         """Joint positions putting the tool point at ``target`` (table frame), tool down.

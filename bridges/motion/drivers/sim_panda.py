@@ -1,6 +1,6 @@
 """A simulated 7-DoF arm (Franka Emika Panda kinematics, MuJoCo) behind the ``Driver`` interface.
 
-Same interface and control period as ``SimArm`` (sim_arm.py), whose per-period joint
+Same interface and control period as ``SimArm`` (sim_arm.py): both are ``TableArm``s, whose per-period joint
 reference follower, servo feed-forward and physics step it shares; what differs is the
 model (sim_panda.xml), the mount, the limits and the inverse kinematics.
 
@@ -30,12 +30,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal
 
-import mujoco
 import numpy as np
 
-from bridges.motion.drivers.base import JointLimits, check_vec3
-from bridges.motion.drivers.mjarm import MujocoJointArm
-from bridges.motion.drivers.sim_arm import NORMAL_SHARE, REST_A, TABLE_WIDTH, TOOL_LENGTH, WORKSPACE, SimArm, mirror
+from bridges.motion.drivers.base import JointLimits
+from bridges.motion.drivers.sim_arm import NORMAL_SHARE, TABLE_WIDTH, WORKSPACE, TableArm
 from papac_net.model.keepout import KeepOut
 
 MODEL_PATH = Path(__file__).with_name("sim_panda.xml")
@@ -122,7 +120,7 @@ def panda_joint_limits(lower: Sequence[float], upper: Sequence[float], tool_leng
     )
 
 
-class SimPanda(MujocoJointArm):
+class SimPanda(TableArm):
     """Simulated Panda-like 7-DoF arm on the table, following Cartesian tool-point
     setpoints (``command``) or the bridge's joint trajectory (``command_joints``).
 
@@ -133,80 +131,25 @@ class SimPanda(MujocoJointArm):
     put there at rest, tool pointing down).
     """
 
-    def __init__(
-        self,
-        side: Literal["A", "B"] = "A",
-        *,
-        period_s: float = 0.001,
-        base_pose: tuple[float, float, float] | None = None,
-        tool_length: float = TOOL_LENGTH,
-        start: Sequence[float] | None = None,
-    ) -> None:
-        if side not in ("A", "B"):
-            raise ValueError(f"side: expected 'A' or 'B', got {side!r}")
-        if not 0.0 < period_s <= 0.004:
-            raise ValueError(
-                f"period_s: expected 0 < period_s <= 0.004 s (servo gains are tuned for that), got {period_s}"
-            )
-        if not 0.0 <= tool_length <= 0.3:
-            raise ValueError(f"tool_length: expected 0..0.3 m, got {tool_length}")
-        bx, by, yaw = default_base_pose(side) if base_pose is None else check_vec3("base_pose", base_pose)
-        self.side = side
-        self.name = f"sim_panda:{side}"
-        self.period_s = float(period_s)
-        self.base_pose = (bx, by, yaw)
-        self.tool_length = float(tool_length)
+    arm = "panda"
+    name_prefix = "sim_panda"
+    model_path = MODEL_PATH
+    joint_speed_limit = JOINT_SPEED_LIMIT
+    joint_accel_limit = JOINT_ACCEL_LIMIT
+
+    def _default_base_pose(self, side: str) -> tuple[float, float, float]:
+        return default_base_pose(side)  # type: ignore[arg-type]
+
+    def _keep_out_zone(self, bx: float, by: float, yaw: float) -> KeepOut:
         # Go round the base on the side the arm faces: the tail points behind it (base
         # frame -x), where joint 1's range ends.
-        self.keep_out = KeepOut(bx, by, KEEP_OUT_REPORTED, -math.cos(yaw), -math.sin(yaw))
+        return KeepOut(bx, by, KEEP_OUT_REPORTED, -math.cos(yaw), -math.sin(yaw))
 
-        m = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
-        m.opt.timestep = self.period_s
-        base = m.body("base").id
-        m.body_pos[base] = (bx, by, 0.0)
-        m.body_quat[base] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        self._tcp = m.site("tcp").id
-        m.site_pos[self._tcp] = m.site_pos[m.site("flange").id] + (0.0, 0.0, tool_length)
-        self.model = m
-        self.data = mujoco.MjData(m)
+    def _wrist_height(self, tool_length: float) -> float:
+        return tool_length + D_FLANGE - D1  # wrist centre height over the shoulder, less z
 
-        self._cos, self._sin = math.cos(yaw), math.sin(yaw)
-        self._wrist_up = tool_length + D_FLANGE - D1  # wrist centre height over the shoulder, less z
-        self._lo = (m.jnt_range[:, 0] + _LIMIT_MARGIN).tolist()
-        self._hi = (m.jnt_range[:, 1] - _LIMIT_MARGIN).tolist()
-        self._v_max = JOINT_SPEED_LIMIT.tolist()
-        self._dv_max = (JOINT_ACCEL_LIMIT * self.period_s).tolist()
-        self._brake_k = np.sqrt(2.0 * JOINT_ACCEL_LIMIT).tolist()
-        self._deadbeat_gap = (2.0 * JOINT_ACCEL_LIMIT * self.period_s**2).tolist()
-        self._ff = (-m.actuator_biasprm[:, 2] / m.actuator_gainprm[:, 0]).tolist()
-
-        if start is None:
-            start = REST_A if side == "A" else mirror(REST_A)
-        self._q_ref = self._goal(check_vec3("start", start), [0.0] * 7)
-        self._v_ref = [0.0] * 7
-        self._goal_prev = self._q_ref
-        d = self.data
-        d.qpos[:] = self._q_ref
-        d.ctrl[:] = self._q_ref
-        mujoco.mj_forward(m, d)
-        self._running = False
-        self.arm = "panda"
-        self.joint_limits = panda_joint_limits(m.jnt_range[:, 0], m.jnt_range[:, 1], self.tool_length)
-        self._init_joint_space()
-
-    # Driver interface, joint-space hooks and simulation extras: as SimArm's (they depend
-    # only on the model, the per-joint constants above and ``_goal``).
-    start = SimArm.start
-    command = SimArm.command
-    actual = SimArm.actual
-    stop = SimArm.stop
-    ik = SimArm.ik
-    _joint_commanded = SimArm._joint_commanded
-    _follow = SimArm._follow
-    q = SimArm.q
-    q_ref = SimArm.q_ref
-    time_s = SimArm.time_s
-    tool_axis = SimArm.tool_axis
+    def _limits(self, lower: Sequence[float], upper: Sequence[float], tool_length: float) -> JointLimits:
+        return panda_joint_limits(lower, upper, tool_length)
 
     def _goal(self, target: Sequence[float], near: list[float]) -> list[float]:
         """Joint positions putting the tool point at ``target`` (table frame), tool down.
