@@ -136,3 +136,72 @@ def test_avoidance_off_is_eq_6_step_for_step():
     base = _carry(goal, mid, avoid=False, s_p=math.nan)
     again = _carry(goal, mid, avoid=False, s_p=0.3)
     assert base == again
+
+
+def _crossing_y(goal, obstacle, params, s_p=0.16, seconds=4.0):
+    """y (m) of the hand carried from START to ``goal`` where it crosses the x of a still
+    co-actor hand at ``obstacle``; closest approach (m); time to the goal (s or None)."""
+    a = HandAgent(params, dt=P.dt)
+    a.seat(Seat("A", START, (0.4, 0.2)), place_at_rest=True)
+    a.phi = math.atan2(goal[1] - a.y, goal[0] - a.x)
+    per = Perception(
+        disc=Disc.MINE, passed_to_me=True, target_x=goal[0], target_y=goal[1], coactor_present=True, coactor_known=True
+    )
+    per.avoid, per.s_p = True, s_p
+    per.co_x, per.co_y = obstacle
+    closest, crossed = math.inf, None
+    for i in range(int(seconds / P.dt)):
+        x0 = a.x
+        a.step(per)
+        closest = min(closest, math.hypot(a.x - per.co_x, a.y - per.co_y))
+        if crossed is None and (x0 - obstacle[0]) * (a.x - obstacle[0]) <= 0.0:
+            crossed = a.y
+        if math.hypot(a.x - goal[0], a.y - goal[1]) < 0.01:
+            return crossed, closest, i * P.dt
+    return crossed, closest, None
+
+
+def test_a_hand_goes_round_the_coactors_hand_on_the_side_away_from_its_arm():
+    # The co-actor sits on side B: its arm reaches its hand from +y.  The hand sits
+    # 0.1 m below PAPAc's straight path (outside the cone), so eq 6 alone passes above
+    # it, between the co-actor's hand and the co-actor (through its forearm).
+    goal, obstacle = (-0.6, 0.5), (-0.15, 0.21)
+    assert not AV.go_round and P.human.avoid.go_round  # the simulated person's behaviour; PAPAc's is off
+    y_off, _, _ = _crossing_y(goal, obstacle, P.agent)
+    assert y_off is not None and y_off > obstacle[1]  # the wrong side: the control
+    on = dataclasses.replace(P.agent, avoid=dataclasses.replace(AV, go_round=True))
+    y_on, closest, t = _crossing_y(goal, obstacle, on)
+    assert y_on is not None and y_on < obstacle[1], y_on
+    assert closest >= 0.16 + AV.keep - 0.01, closest
+    assert t is not None and t < 2.5, t
+
+
+def _rest_for(seconds, disc, co, rest=(0.45, 0.15), target=(0.6, 0.25), params=P.agent):
+    """Where PAPAc's resting hand (side A) settles, bridged, with the co-actor's hand at ``co``."""
+    a = HandAgent(params, dt=P.dt)
+    a.seat(Seat("A", (0.3, 0.15), (0.4, 0.2)), place_at_rest=True)
+    a.rest_x, a.rest_y = rest
+    per = Perception(disc=disc, target_x=target[0], target_y=target[1], coactor_present=True, coactor_known=True)
+    per.avoid, per.s_p = True, 0.16
+    per.co_x, per.co_y = co
+    for _ in range(int(seconds / P.dt)):
+        a.step(per)
+    return a.x, a.y
+
+
+def test_a_resting_hand_clears_the_target_the_coactor_carries_the_disc_to():
+    target = (0.6, 0.25)
+    far = (-0.5, 0.7)
+    x, y = _rest_for(3.0, Disc.THEIRS, far)
+    assert math.hypot(x - target[0], y - target[1]) >= AV.goal_room - 0.02, (x, y)
+    assert y >= 0.05 - 0.01  # not past the resting region's edge-side bound
+    # Control: nobody carries the disc (between trials), so the hand rests where it was drawn.
+    x, y = _rest_for(3.0, Disc.ABSENT, far)
+    assert math.hypot(x - 0.45, y - 0.15) < 0.02, (x, y)
+
+
+def test_a_resting_hand_pushed_toward_its_edge_slides_along_it():
+    co = (0.3, 0.3)  # straight above the rest spot: a radial push would leave the table's side
+    x, y = _rest_for(3.0, Disc.ABSENT, co, rest=(0.3, 0.15))
+    assert y >= 0.05 - 0.01, y
+    assert math.hypot(x - co[0], y - co[1]) >= AV.make_room - 0.02, (x, y)

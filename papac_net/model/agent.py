@@ -52,7 +52,35 @@ class Disc(IntEnum):
 
 # Plain-int aliases: enum attribute lookups cost more than the arithmetic on the hot path.
 _REST, _PICKUP, _TARGET, _PASS = int(Goal.REST), int(Goal.PICKUP), int(Goal.TARGET), int(Goal.PASS)
-_ABSENT, _FREE, _MINE = int(Disc.ABSENT), int(Disc.FREE), int(Disc.MINE)
+_ABSENT, _FREE, _MINE, _THEIRS = int(Disc.ABSENT), int(Disc.FREE), int(Disc.MINE), int(Disc.THEIRS)
+
+
+def _push_above(
+    gx: float, gy: float, ox: float, oy: float, room: float, edge: float, low: bool
+) -> tuple[float, float]:  # fmt: skip
+    """(gx, gy) pushed out to ``room`` (m) from (ox, oy), but kept on the table side of
+    the line y = ``edge`` (m; ``low``: y >= edge, else y <= edge): a point the push would
+    take past it stays on the line and slides along x instead, away from (ox, oy)."""
+    gx, gy = _push(gx, gy, ox, oy, room)
+    if (gy < edge) if low else (gy > edge):
+        gy = edge
+        dy = edge - oy
+        if dy * dy < room * room:
+            dx = gx - ox
+            reach = _sqrt(room * room - dy * dy)
+            if dx * dx < reach * reach:
+                gx = ox + (reach if dx > 0.0 or (dx == 0.0 and ox < 0.0) else -reach)
+    return gx, gy
+
+
+def _push(gx: float, gy: float, ox: float, oy: float, room: float) -> tuple[float, float]:
+    """The point (gx, gy) pushed radially out to ``room`` (m) from (ox, oy) if nearer."""
+    rx, ry = gx - ox, gy - oy
+    d2 = rx * rx + ry * ry
+    if 1e-18 < d2 < room * room:
+        d = _sqrt(d2)
+        return gx + rx / d * (room - d), gy + ry / d * (room - d)
+    return gx, gy
 
 
 @dataclass(slots=True)
@@ -304,6 +332,30 @@ class HandAgent:
             self.submovements.append(sm)
             self._current = None
 
+    def _bridged_rest(self, gx: float, gy: float, per: Perception, room: float) -> tuple[float, float]:
+        """The resting spot (m) with a motion bridge in the loop: ``avoid.goal_room`` (m)
+        from the target while the co-actor carries the disc (it needs the way there
+        clear), then ``room`` (m) from the co-actor's hand, never nearer my own edge than
+        my resting region (sliding along it instead)."""
+        s = self.seat_
+        if s is None:
+            return _push(gx, gy, per.co_x, per.co_y, room)
+        edge = s.rest_centre[1] + (-0.5 if s.side == "A" else 0.5) * s.rest_size[1]
+        goal_room = self.params.avoid.goal_room
+        if per.disc == _THEIRS and goal_room:
+            gx, gy = _push_above(gx, gy, per.target_x, per.target_y, goal_room, edge, s.side == "A")
+        return _push_above(gx, gy, per.co_x, per.co_y, room, edge, s.side == "A")
+
+    def _round_coactor(
+        self, x: float, y: float, gx: float, gy: float, per: Perception, d_keep: float
+    ) -> tuple[float, float]:
+        """Where eq 6's goal direction aims (m): the sub-goal (gx, gy), or the tangent point
+        round the co-actor's hand at ``d_keep`` (m) on the side away from the co-actor's
+        arm.  The arm reaches the hand from the co-actor's own edge (+y from side A's hand
+        for a co-actor on side B): a keep-out with its tail toward that edge (keepout.py)."""
+        tail = 1.0 if self.seat_.side == "A" else -1.0  # type: ignore[union-attr]
+        return steer_point(KeepOut(per.co_x, per.co_y, d_keep, 0.0, tail), x, y, gx, gy)
+
     def step(self, per: Perception) -> None:
         """Advance the hand and its decisions by one fixed step ``dt`` (s)."""
         goal = self._decide(per)
@@ -318,12 +370,10 @@ class HandAgent:
             gx, gy = self.rest_x, self.rest_y
             room = prm.avoid.make_room if per.avoid else prm.make_room
             if room and per.coactor_known:
-                # A person pulls the resting hand back from a hand closing in on it.
-                rx, ry = gx - per.co_x, gy - per.co_y
-                d2 = rx * rx + ry * ry
-                if 1e-18 < d2 < room * room:
-                    d = _sqrt(d2)
-                    gx, gy = gx + rx / d * (room - d), gy + ry / d * (room - d)
+                if per.avoid:
+                    gx, gy = self._bridged_rest(gx, gy, per, room)
+                else:  # A person pulls the resting hand back from a hand closing in on it.
+                    gx, gy = _push(gx, gy, per.co_x, per.co_y, room)
         elif goal == _PICKUP:
             gx, gy = per.disc_x, per.disc_y
         elif goal == _TARGET:
@@ -332,9 +382,18 @@ class HandAgent:
             gx, gy = self.pass_x, self.pass_y
         dx, dy = gx - x, gy - y
         d_g = _hypot(dx, dy)
+        sx, sy = gx, gy  # where eq 6's goal direction theta_g points
+        avoid = per.avoid and per.coactor_present and per.coactor_known
+        if avoid:
+            av = prm.avoid
+            s_p = per.s_p
+            d_keep = s_p + av.keep if s_p == s_p else av.clearance  # (nan: no S_p, my own clearance)
+            if av.go_round and self.seat_ is not None:  # the way round the co-actor's hand and arm
+                sx, sy = self._round_coactor(x, y, gx, gy, per, d_keep)
         ko = per.keep_out
-        if ko is not None:  # theta_g: the way round my own keep-out zone (keepout.py)
-            sx, sy = steer_point(ko, x, y, gx, gy, prm.keep_out.margin)
+        if ko is not None:  # the way round my own keep-out zone (keepout.py)
+            sx, sy = steer_point(ko, x, y, sx, sy, prm.keep_out.margin)
+        if sx != gx or sy != gy:
             dx, dy = sx - x, sy - y
         # Eq 6, goal term (inlined from heading.goal_term: this is the hot path).
         e = phi - _atan2(dy, dx) if d_g > 1e-9 else 0.0
@@ -343,11 +402,7 @@ class HandAgent:
         acc = -hp.b_g * self.phi_dot - hp.k_g * e * (_exp(-hp.c1 * d_g) + hp.c2)
         closing = 0.0
         d_o = math.inf
-        avoid = per.avoid and per.coactor_present and per.coactor_known
         if avoid:  # a motion bridge in the loop: the moving obstacle (avoid.py)
-            av = prm.avoid
-            s_p = per.s_p
-            d_keep = s_p + av.keep if s_p == s_p else av.clearance  # (nan: no S_p, my own clearance)
             ox, oy = per.co_x - x, per.co_y - y
             d_o = _hypot(ox, oy)
             term, self._side = avoid_term(

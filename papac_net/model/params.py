@@ -155,6 +155,19 @@ class AvoidParams:
         "[0, 1]",
         "while resting, keep the rest goal at least this far from the co-actor's hand",
     )
+    go_round: bool = param(
+        False,
+        "",
+        "ours: a person goes round a robot's hand, not between it and the robot; PAPAc: off (docs/model.md)",
+        doc="steer for the tangent round the co-actor's hand (the kept distance), on the side away from its owner",
+    )
+    goal_room: float = param(
+        0.35,
+        "m",
+        "ours: yield first; the co-actor carrying the disc needs its target clear of my hand (as make_room)",
+        "[0, 1]",
+        "while resting and the co-actor holds the disc, keep the rest goal at least this far from the target (0: off)",
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -288,6 +301,7 @@ def _human_default() -> HandModelParams:
         decision=DecisionParams(noise=0.4),
         passing=PassParams(centre_A=(0.24, 0.62), centre_B=(0.33, 0.18)),
         noise=NoiseParams(delay_s=0.15, heading_noise=1.5, speed_noise=0.3, gain_jitter=0.1),
+        avoid=AvoidParams(go_round=True),
         make_room=0.2,
     )
 
