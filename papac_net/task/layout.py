@@ -65,7 +65,7 @@ class Layout:
     contact_height: float = param(
         0.03,
         "m",
-        "ours: 3x the sim arm's worst height error while carrying (9 mm, docs/model.md)",
+        "ours: above the sim arm's commanded height off the table while carrying, 1.6-1.9 cm p99 (docs/safety.md)",
         "positive",
         "a hand above this height touches nothing (and releases a held disc)",
     )
