@@ -205,3 +205,10 @@ def test_a_resting_hand_pushed_toward_its_edge_slides_along_it():
     x, y = _rest_for(3.0, Disc.ABSENT, co, rest=(0.3, 0.15))
     assert y >= 0.05 - 0.01, y
     assert math.hypot(x - co[0], y - co[1]) >= AV.make_room - 0.02, (x, y)
+
+
+def test_going_round_with_nothing_kept_heads_for_the_goal():
+    # keep = 0 and a solo bridge's S_p of 0: no zone to go round (and no zero-radius one).
+    on = dataclasses.replace(P.agent, avoid=dataclasses.replace(AV, go_round=True, keep=0.0))
+    y, closest, t = _crossing_y((-0.6, 0.5), (-0.15, 0.21), on, s_p=0.0)
+    assert t is not None

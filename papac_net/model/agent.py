@@ -353,6 +353,8 @@ class HandAgent:
         round the co-actor's hand at ``d_keep`` (m) on the side away from the co-actor's
         arm.  The arm reaches the hand from the co-actor's own edge (+y from side A's hand
         for a co-actor on side B): a keep-out with its tail toward that edge (keepout.py)."""
+        if not d_keep > 0.0:  # nothing kept (keep 0 and S_p 0): the goal itself
+            return gx, gy
         tail = 1.0 if self.seat_.side == "A" else -1.0  # type: ignore[union-attr]
         return steer_point(KeepOut(per.co_x, per.co_y, d_keep, 0.0, tail), x, y, gx, gy)
 
