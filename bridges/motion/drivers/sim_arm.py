@@ -351,16 +351,7 @@ class TableArm(MujocoJointArm):
 
 
 class SimArm(TableArm):
-    """Simulated UR5e-like arm on the table (``TableArm``).
-
-    ``side``: which edge the arm is mounted at ("A" or "B"); sets the default base pose
-    and start point (side B mirrors side A).  ``period_s``: control period and physics
-    timestep (s); the servo gains are tuned for 0.5-4 ms.  ``base_pose``: (x m, y m,
-    yaw rad) of the base in the table frame, overriding the side's default.
-    ``tool_length``: tool point beyond the flange along the tool axis (m).  ``start``:
-    initial tool point (m, table frame), default the side's resting-region centre; the
-    arm is put there at construction, at rest, tool pointing down.
-    """
+    """Simulated UR5e-like arm on the table; parameters as ``TableArm``."""
 
     arm = "ur5e"
     name_prefix = "sim_arm"

@@ -124,11 +124,7 @@ class SimPanda(TableArm):
     """Simulated Panda-like 7-DoF arm on the table, following Cartesian tool-point
     setpoints (``command``) or the bridge's joint trajectory (``command_joints``).
 
-    Parameters as ``SimArm``: ``side`` ("A" or "B", side B mirrors side A), ``period_s``
-    (control period and physics timestep, 0-4 ms), ``base_pose`` (x m, y m, yaw rad,
-    overriding the side's default), ``tool_length`` (tool point beyond the flange, m),
-    ``start`` (initial tool point, default the side's resting-region centre; the arm is
-    put there at rest, tool pointing down).
+    Parameters as ``TableArm`` (bridges/motion/drivers/sim_arm.py).
     """
 
     arm = "panda"
