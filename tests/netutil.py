@@ -14,7 +14,6 @@ Plain functions and classes; the fixtures that use them live in ``conftest.py``.
 from __future__ import annotations
 
 import copy
-import json
 import queue
 import signal
 import socket
@@ -29,6 +28,7 @@ from typing import Any
 
 import msgpack
 
+from papac_net.task import journal
 from papac_net.wire.codec import encode
 
 TRACEBACK = "Traceback (most recent call last):"
@@ -68,11 +68,12 @@ def wait_for(pred: Callable[[], Any], timeout: float, step: float = 0.02) -> Any
 
 def records(path: Path) -> list[dict]:
     """The task's trial records (JSON lines; the header and markers, which carry a
-    ``record`` entry, skipped); [] before the first."""
+    ``record`` entry, skipped); [] before the first.  Read while the task writes, the
+    last line may be half there: the journal's own parser leaves it out, and raises on a
+    bad line anywhere else."""
     if not path.exists():
         return []
-    lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    return [d for d in lines if d.get("record", "trial") == "trial"]
+    return journal.parse(path.read_text(encoding="utf-8")).trials
 
 
 # ---------------------------------------------------------------------------

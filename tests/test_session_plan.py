@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 
 import pytest
 
@@ -124,3 +125,30 @@ def test_abort_ends_the_session_between_trials_only():
     ev = t.abort(now)
     assert [e.kind for e in ev] == ["session_end"] and t.done and len(t.records) == 1
     assert t.abort(now + 0.1) == [] and t.step(now + 0.2, AWAY) == []
+
+
+def test_a_reader_polling_while_the_task_writes_sees_whole_records_only(tmp_path):
+    """The tests' reader and the task's writer, side by side: a trial record with its
+    paths is tens of kB, and a poll that lands mid-line must leave that line out."""
+    from netutil import records
+
+    path = tmp_path / "trials.jsonl"
+    w = jr.Writer(path)
+    w.write(_header())
+    path_xy = [[float(i), 0.123456789, 0.987654321, 0.0] for i in range(1500)]  # ~60 kB a line
+    n = 120
+
+    def write_all() -> None:
+        for k in range(n):
+            w.write({"trial": k, "completed": True, "human_path": path_xy})
+
+    t = threading.Thread(target=write_all)
+    t.start()
+    seen = []
+    while t.is_alive():
+        seen.append(len(records(path)))
+    t.join()
+    w.close()
+    seen.append(len(records(path)))
+    assert seen == sorted(seen) and seen[-1] == n
+    assert len(set(seen)) > 2, "the reader never ran while the writer did"

@@ -211,16 +211,21 @@ def drop_truncated(path: Path, journal: Journal) -> Path | None:
 
 
 class Writer:
-    """Appends JSON lines to the records file, each flushed and fsynced before returning."""
+    """Appends JSON lines to the records file, each fsynced before returning.
+
+    A line goes to the OS in one ``write`` (a buffered text file splits a trial record,
+    tens of kB with its paths, into 8 kB pieces), so a reader polling the file sees
+    fewer half lines; it must still drop a cut last line (:func:`parse` does)."""
 
     def __init__(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = path.open("a", encoding="utf-8")
+        self._fh = path.open("ab", buffering=0)
 
     def write(self, obj: dict[str, Any] | str) -> None:
         line = obj if isinstance(obj, str) else json.dumps(obj, separators=(",", ":"))
-        self._fh.write(line + "\n")
-        self._fh.flush()
+        data = memoryview((line + "\n").encode("utf-8"))
+        while data:  # a regular file takes it all at once; a short write is finished here
+            data = data[self._fh.write(data) :]
         os.fsync(self._fh.fileno())
 
     def close(self) -> None:
