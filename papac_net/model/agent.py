@@ -107,6 +107,9 @@ class Perception:
     # a separation (margin.py), to the bridge's S_p (m) if known (nan: own clearance).
     avoid: bool = False
     s_p: float = math.nan
+    # The real hand can be followed no faster than this (m/s; leash.py): eq 7's target
+    # speed is capped here.  inf: no cap (no bridge, or the real hand not known).
+    speed_cap: float = math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -450,6 +453,8 @@ class HandAgent:
             cap = margin_cap(x, y, phi, per.co_x, per.co_y, goal_xy, d_keep, av.tau_m, av.slide)
             if v_star > cap:
                 v_star = cap
+        if v_star > per.speed_cap:
+            v_star = per.speed_cap
         vdd = -sp.b_v * self.v_dot - sp.k_v * (self.v - v_star)
 
         phi_dot = self.phi_dot + acc * dt

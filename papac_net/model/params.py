@@ -171,6 +171,26 @@ class AvoidParams:
 
 
 @dataclass(frozen=True, slots=True)
+class FollowParams:
+    """Following the real hand a motion bridge moves (leash.py): on only where a bridge is in the loop."""
+
+    leash: float = param(
+        0.08,
+        "m",
+        'ours: below the node\'s 15 cm re-anchoring lag (docs/model.md, "Keeping pace")',
+        "[0, 1]",
+        "the model's hand runs at most about this far ahead of the real hand (0: no leash)",
+    )
+    leash_time: float = param(
+        0.1,
+        "s",
+        "ours: about the speed loop's response time (eq 7)",
+        "(0, 10]",
+        "the model may be faster than the real hand by (leash - lag) / this",
+    )
+
+
+@dataclass(frozen=True, slots=True)
 class DecisionParams:
     """Eqs 8-10: affordance dynamics of the pick and the pass decisions.
 
@@ -285,6 +305,7 @@ class HandModelParams:
     noise: NoiseParams = field(default_factory=NoiseParams)
     keep_out: KeepOutParams = field(default_factory=KeepOutParams)
     avoid: AvoidParams = field(default_factory=AvoidParams)
+    follow: FollowParams = field(default_factory=FollowParams)
     arrive_distance: float = param(0.01, "m", "ours", "(0, 0.2]", "a sub-movement ends this close to its goal")
     make_room: float = param(
         0.0,

@@ -19,6 +19,8 @@ the latest inputs, ``hand/<id>/actual`` while nothing else moves the hand, and
   held.  The re-anchoring moves the setpoint at most :data:`REANCHOR_SPEED_MPS`, so the
   bridge never sees it jump (a jump is refused, and refusals for 0.1 s are a watchdog
   stop); after a side change it waits until the bridge has moved the hand to the new side.
+  Between holds, the model is kept on a leash of the actual hand (papac_net/model/leash.py),
+  so it does not run ahead of an arm that cannot keep up.
 - ``--bridged`` and the bridge's state fresh: the model avoids the co-actor's moving hand
   and keeps the separation above the bridge's S_p itself (``Perception.avoid``,
   papac_net/model/avoid.py and margin.py), so the bridge's slowed band and stops are a
@@ -43,6 +45,7 @@ from papac_net.argtypes import float_in, identifier, input_file, output_dir, por
 from papac_net.config import load_toml
 from papac_net.model import Goal, HandAgent, ModelParams, Perception, Seat
 from papac_net.model.keepout import KeepOut
+from papac_net.model.leash import leash_cap
 from papac_net.nodes.node import Node, setup_logging
 from papac_net.sim import fill_perception
 from papac_net.task import load_task_config
@@ -238,8 +241,11 @@ class AgentLoop:
                 step = REANCHOR_SPEED_MPS * max(now - self.last_tick, 0.0)
                 f = 1.0 if lag <= step else step / lag
                 agent.reanchor(agent.x + f * (real[0] - agent.x), agent.y + f * (real[1] - agent.y), speed=real[3])
+            fp = agent.params.follow
+            per.speed_cap = leash_cap(lag, real[3], fp.leash, fp.leash_time) if self.bridged and fp.leash else math.inf
         else:
             per.held = False
+            per.speed_cap = math.inf
         self.last_tick = now
         cap = int(MAX_CATCH_UP_S / agent.dt)
         if self.side is not None:
