@@ -69,16 +69,20 @@ TOOL_LENGTH = 0.10
 """Default tool point distance beyond the flange along the tool axis (m)."""
 JOINT_SPEED_LIMIT = np.full(6, math.pi)
 """Joint-speed limits (rad/s), UR5e: 180 deg/s on every joint."""
-JOINT_ACCEL_LIMIT = np.array([15.0, 15.0, 25.0, 40.0, 40.0, 40.0])
+JOINT_ACCEL_LIMIT = np.array([30.0, 15.0, 25.0, 40.0, 40.0, 40.0])
 """Joint-acceleration limits (rad/s^2) of the joint reference.
 
-About half of what the torque limits give each joint with the arm stretched (150 N m on
-~3.5 kg m^2 for pan and lift, 28 N m on ~0.15 kg m^2 for the wrists), so the physical
-arm can follow the reference: it never has to catch up faster than the speed limit.
+Shoulder pan: about 80% of what its 150 N m give on the largest pan inertia over the
+task's points (4.0 kg m^2 with the tool at the far target, 0.5-2.3 kg m^2 elsewhere: M(q)
+from the model); it is the joint that binds on the way round the base.  The others:
+about half of what the torque limits give with the arm stretched (150 N m on ~3.5 kg m^2
+for the lift, 28 N m on ~0.15 kg m^2 for the wrists); a faster lift and elbow bow the
+joint-space path off the table (docs/safety.md).  So the physical arm can follow the
+reference: it never has to catch up faster than the speed limit.
 """
 JOINT_JERK_LIMIT = np.array([600.0, 600.0, 1000.0, 1600.0, 1600.0, 1600.0])
 """Joint-jerk limits (rad/s^3) of the bridge's joint-space stops: design (UR publishes none),
-each joint's acceleration limit reached in 25 ms."""
+each joint's acceleration limit reached in 25 ms (the pan's in 50 ms)."""
 NORMAL_SHARE = 0.8
 """The bridge's normal joint acceleration and jerk limits are this share of the braking ones
 (the data-sheet figures above), so that a stop can always be harder than the motion it ends."""
@@ -97,7 +101,8 @@ pushed out; the agent adds its own margin for turning (KeepOutParams, docs/model
 ELBOW_MIN = 0.15
 """Smallest elbow bend (rad) the IK asks for, so a far setpoint never straightens the arm."""
 
-_LIMIT_MARGIN = 1e-3  # rad: q_ref stays this far inside the joint limits, so the servo never presses on them
+_LIMIT_MARGIN = 2e-3  # rad: q_ref stays this far inside the joint limits, so the servo never presses on them
+# (braking at the pan's acceleration limit, the physical joint runs up to 1.1 mrad past its reference)
 _L2, _L3 = -A2, -A3  # link lengths of the planar shoulder-elbow-wrist chain
 _D_MAX = math.sqrt(_L2**2 + _L3**2 + 2 * _L2 * _L3 * math.cos(ELBOW_MIN))
 _D_MIN = math.sqrt(_L2**2 + _L3**2 + 2 * _L2 * _L3 * math.cos(math.pi - ELBOW_MIN))
