@@ -642,6 +642,10 @@ def test_a_hand_starting_outside_the_workspace_comes_in():
 # --------------------------------------------------------------------- SSM through the core
 
 
+# The slowed band these scenarios were laid out in (the default is narrower: docs/safety.md).
+WIDE_BAND = dataclasses.replace(SSM, slow_band_m=0.15, slow_hysteresis_m=0.05)
+
+
 def _charge(theta: float, speed: float, pursuit: bool, seed: int, latency: float = 0.03, t_end: float = 2.5):
     """A robot hand moving along +x at 1.2 m/s, a human hand charging at it from ``theta``.
 
@@ -731,10 +735,12 @@ def test_far_human_causes_no_stop():
 def test_stale_human_slows_the_hand_then_stops_it():
     """Samples stop at 1.2 s (the human may now be anywhere within 2 m/s of where it was):
     the monitor's assumed-speed path cuts v_scale where fresh samples of the same still
-    human allow full speed, and once the sample is too old the hand stops."""
+    human allow full speed, and once the sample is too old the hand stops.  In WIDE_BAND:
+    in the default's narrower band the slowing before the stop is too short to compare
+    peak speeds by."""
 
     def run(stale: bool):
-        h = Harness(_core(CFG, start=(-0.6, 0.2, 0.1)))
+        h = Harness(_core(CFG, start=(-0.6, 0.2, 0.1), ssm=WIDE_BAND))
         last_sample = None
         out = []
         for _ in range(2500):
@@ -816,8 +822,9 @@ def test_required_human_never_seen_means_no_motion():
 
 
 def test_held_while_slowed_means_lagging_the_setpoint():
-    """A human standing near the path: SLOWED; held exactly while the hand lags the setpoint by > held_lag_m."""
-    h = Harness(_core(CFG, start=(-0.6, 0.3, 0.1)))
+    """A human standing near the path: SLOWED; held exactly while the hand lags the setpoint
+    by > held_lag_m (in WIDE_BAND, so that the hand is slowed long enough to fall behind)."""
+    h = Harness(_core(CFG, start=(-0.6, 0.3, 0.1), ssm=WIDE_BAND))
     slowed = []
     for _ in range(2500):
         t = h.k * DT

@@ -89,9 +89,15 @@ class SeparationConfig:
         0.1, "s", "design", "positive & <= max_tracker_age_s", "tracker age beyond which its velocity is not trusted"
     )
     max_tracker_age_s: float = param(0.5, "s", "design", "positive", "tracker age beyond which the monitor stops")
-    slow_band_m: float = param(0.15, "m", "design", "positive", "width of the slowed band above S_p")
+    slow_band_m: float = param(
+        0.08,
+        "m",
+        "design: availability, not safety; the agent keeps its own margin (docs/safety.md)",
+        "positive",
+        "width of the slowed band above S_p",
+    )
     slow_hysteresis_m: float = param(
-        0.05, "m", "design", "nonneg", "SLOWED ends only at separation >= S_p + band + this"
+        0.03, "m", "design", "nonneg", "SLOWED ends only at separation >= S_p + band + this"
     )
     resume_margin_m: float = param(
         0.03,
