@@ -72,6 +72,24 @@ def test_on_the_leash_the_model_stays_near_a_slower_hand_and_is_never_re_anchore
     assert t is not None and free_t is not None and t <= 1.1 * free_t, (t, free_t)
 
 
-def test_the_leash_off_or_no_cap_changes_nothing():
+def _peak_speed(cap: float | None, seconds: float = 2.0) -> float:
+    """PAPAc's fastest speed (m/s) reaching for a disc 0.85 m away, its speed cap held at ``cap``."""
+    a = HandAgent(P.agent, dt=P.dt)
+    a.seat(Seat("A", (0.3, 0.15), (0.4, 0.2)), place_at_rest=True)
+    per = Perception(disc=Disc.FREE, disc_x=-0.5, disc_y=0.4)
+    if cap is not None:
+        per.speed_cap = cap
+    peak = 0.0
+    for _ in range(int(seconds / P.dt)):
+        a.step(per)
+        peak = max(peak, math.hypot(a.velocity[0], a.velocity[1]))
+    return peak
+
+
+def test_the_model_keeps_under_its_speed_cap_and_has_none_by_default():
     assert Perception().speed_cap == math.inf
-    assert _reach(None) == _reach(dataclasses.replace(FOLLOW, leash=0.0))
+    free = _peak_speed(None)
+    assert free > 1.0, free  # the control: uncapped, the reach is fast
+    assert _peak_speed(math.inf) == free
+    capped = _peak_speed(0.3)
+    assert 0.29 < capped <= 0.3 + 1e-9, capped  # eq 7's speed loop is critically damped: no overshoot

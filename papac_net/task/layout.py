@@ -65,7 +65,7 @@ class Layout:
     contact_height: float = param(
         0.03,
         "m",
-        "ours: above the sim arm's commanded height off the table while carrying, 1.6-1.9 cm p99 (docs/safety.md)",
+        "ours: above the UR5e-like arm's command off the table (0.5-1.7 cm p99); not the Panda's (docs/safety.md)",
         "positive",
         "a hand above this height touches nothing (and releases a held disc)",
     )
