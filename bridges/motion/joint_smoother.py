@@ -41,7 +41,7 @@ from ruckig import ControlInterface, InputParameter, OutputParameter, Ruckig, Sy
 
 from bridges.motion.drivers.base import JointDriver, JointLimits
 from bridges.motion.smoother import MIN_V_SCALE, MotionState, SmootherMode, StopEstimate, _fallback_brake_axis
-from bridges.motion.stopping import stoppable_speed
+from bridges.motion.stopping import stop_from_speed, stoppable_speed
 from bridges.motion.vec import Vec3, check_vec3
 
 STOP_SAMPLES = 6
@@ -64,6 +64,10 @@ into the table on long moves).
 
 PATH_MEMORY = 256
 """Setpoints remembered as waypoints (about 2 s at the agent's 120 Hz); beyond that the oldest are dropped."""
+
+REACH_SLACK_RAD = 5e-3
+"""A joint this little past its goal (rad) may still arrive moving on (``_reachable_speed``):
+tracking a goal it is on, it sits either side of it by rounding and the servo's lag."""
 
 LIMIT_MARGIN_RAD = 2e-3
 """Joint targets stay this far inside the joint range, so no trajectory presses on it."""
@@ -349,7 +353,9 @@ class JointSmoother:
         qg, qdg = self._goal(*self._lead(tp, tv))
         jl = self._jl
         # One factor for the whole target velocity keeps its direction (the IK's path);
-        # then, per joint, no faster toward a limit than a stop at the normal limits allows.
+        # then, per joint, no faster toward a limit than a stop at the normal limits allows,
+        # and no faster than the joint can arrive without a wind-up (per joint: one factor
+        # would let the one joint at a turn hold all the others back).
         k = 1.0
         for w, vm in zip(qdg, vmax):
             if abs(w) > vm:
@@ -359,6 +365,8 @@ class JointSmoother:
             w *= k
             room = (self._hi[i] - qg[i]) if w > 0.0 else (qg[i] - self._lo[i])
             u = stoppable_speed(room, jl.max_acceleration[i], jl.max_jerk[i])
+            if w != 0.0:
+                u = min(u, self._reachable_speed(i, qg[i], w))
             qd_t.append(math.copysign(min(abs(w), u, vmax[i]), w))
         target = (qg, tuple(qd_t))
         key = ("track", s)
@@ -390,6 +398,27 @@ class JointSmoother:
         self._mode = SmootherMode.TRACK
         self._shed_key = None
         return self.state
+
+    def _reachable_speed(self, i: int, goal: float, w: float) -> float:
+        """The largest speed (rad/s) joint ``i`` can have at ``goal`` (rad), moving in the sense of
+        ``w``, without first moving away from it (at the normal limits; ``REACH_SLACK_RAD``).
+
+        The current state (q, qd) lies on a start from rest ``e`` behind q, e the distance of
+        a stop from qd (signed: negative when moving the other way, which must be stopped
+        first), so the joint has ``(goal - q) + e`` of run-up to the goal.  A goal velocity
+        beyond that is reached only by a wind-up, a loop away from the goal and back, which
+        ruckig plans per joint: joints winding up while the others do not put the tool off
+        the Cartesian path (measured: the tool 4-7 cm above and below the table).
+        """
+        jl, q, qd, qdd = self._jl, self._q[i], self._qd[i], self._qdd[i]
+        a, j = jl.max_acceleration[i], jl.max_jerk[i]
+        ahead = goal - q if w > 0.0 else q - goal
+        if ahead < -REACH_SLACK_RAD:
+            return 0.0  # passed it: arrive at rest rather than loop round to the goal's velocity
+        u0 = qd + qdd * abs(qdd) / (2.0 * j)  # the speed once the acceleration is ramped out
+        u0 = u0 if w > 0.0 else -u0
+        e = stop_from_speed(abs(u0), a, j)[1]
+        return stoppable_speed(ahead + (e if u0 > 0.0 else -e), a, j)
 
     def _into_track_envelope(self, vmax: tuple[float, ...]) -> None:
         """Hand ruckig a current state inside the position interface's limits (as in ``Smoother``:

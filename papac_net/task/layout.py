@@ -65,7 +65,7 @@ class Layout:
     contact_height: float = param(
         0.03,
         "m",
-        "ours: above the UR5e-like arm's command off the table (0.5-1.7 cm p99); not the Panda's (docs/safety.md)",
+        "ours: above both arms' commands off the table (0.8-0.9 cm and 1.5-1.6 cm p99; docs/safety.md)",
         "positive",
         "a hand above this height touches nothing (and releases a held disc)",
     )
