@@ -133,3 +133,15 @@ def test_sharp_turns_keep_the_tool_nearer_the_table_than_wound_up_joints_do(arm_
     # Over the 16 turns the tool strays less off the plane in all, and at its worst.
     assert sum(capped) < share * sum(control), (sum(capped), sum(control))
     assert max(capped) < max(control), (max(capped), max(control))
+
+
+def test_the_cost_benchmark_times_both_arms_against_the_uncapped_baseline():
+    from bridges.motion.bench import measure_joint_smoother_cost
+
+    cost = measure_joint_smoother_cost(repeats=1)
+    for arm in ("SimArm", "SimPanda"):
+        for label in ("capped", "uncapped"):
+            row = cost[f"{arm} {label}"]
+            assert 0.0 < row["median_us"] <= row["p99_us"] <= row["max_us"]
+        ratio = cost[f"{arm} ratio"]
+        assert ratio["median"] == cost[f"{arm} capped"]["median_us"] / cost[f"{arm} uncapped"]["median_us"]

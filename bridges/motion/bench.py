@@ -4,11 +4,12 @@ Kept out of the library modules, which stay free of timing loops.  Every p50/p99
 (and in the node's ``--stats``) is numpy's: ``np.median`` and ``np.percentile`` with its
 default linear interpolation, through :func:`percentile`.
 
-    python -m bridges.motion.bench [core|smoother|sim-arm|reach|track]
+    python -m bridges.motion.bench [core|smoother|sim-arm|reach|track|joint]
 
 ``core`` (the default) prints one JSON line from :func:`measure_step_cost`; ``smoother``
 the per-stage cost of stopping + monitor + smoother; ``sim-arm``, ``reach`` and
-``track`` the simulated arm's figures for docs/drivers.md.
+``track`` the simulated arm's figures for docs/drivers.md; ``joint`` the joint-space
+smoother's step cost with and without its wind-up cap (docs/safety.md).
 """
 
 from __future__ import annotations
@@ -243,6 +244,50 @@ def sim_arm_cost(repeats: int = 3) -> None:
     )
 
 
+def measure_joint_smoother_cost(repeats: int = 3) -> dict[str, dict[str, float]]:
+    """Cost of ``JointSmoother.step`` (us) at 1 kHz on each simulated arm, with the joints'
+    wind-up cap and, as the baseline in the same run, without it.
+
+    The stream: 120 Hz setpoints with their velocities over the task's tour (rest ->
+    disc -> target -> pass cluster -> rest, 0.8 s minimum-jerk legs), sharp enough at
+    each turn for the cap to bind.  ``ratio``: the capped median and p99 over the baseline's.
+    """
+    from bridges.motion.drivers.sim_arm import REST_A, SimArm
+    from bridges.motion.drivers.sim_panda import SimPanda
+    from bridges.motion.joint_smoother import JointSmoother
+
+    class Uncapped(JointSmoother):
+        def _reachable_speed(self, i: int, goal: float, w: float) -> float:
+            return math.inf
+
+    tour = [REST_A, (-0.6, 0.418, 0.0), (0.6, 0.418, 0.0), (0.33, 0.53, 0.0), REST_A]
+    stream: list[tuple[Vec3, Vec3]] = []
+    for a, b in zip(tour, tour[1:]):
+        pts = [tuple(a)] + _min_jerk(a, b, 0.8, 1 / 120)
+        stream += [(q, tuple((y - x) * 120 for x, y in zip(p, q))) for p, q in zip(pts, pts[1:])]
+    out: dict[str, dict[str, float]] = {}
+    for arm_cls in (SimArm, SimPanda):
+        med: dict[str, dict[str, float]] = {}
+        for label, cls in (("capped", JointSmoother), ("uncapped", Uncapped)):
+            samples: list[int] = []
+            for lap in range(repeats + 1):  # the first lap warms caches up and is dropped
+                sm = cls(arm_cls("A"), dt=0.001)
+                sm.reset(stream[0][0])
+                for k in range(len(stream) * 1000 // 120):
+                    p, v = stream[k * 120 // 1000]
+                    t0 = time.perf_counter_ns()
+                    sm.step(p, v, 1.0)
+                    if lap:
+                        samples.append(time.perf_counter_ns() - t0)
+            row = _summary_us(samples)
+            out[f"{arm_cls.__name__} {label}"] = row
+            med[label] = row
+        out[f"{arm_cls.__name__} ratio"] = {
+            q: med["capped"][f"{q}_us"] / med["uncapped"][f"{q}_us"] for q in ("median", "p99")
+        }
+    return out
+
+
 def sim_arm_reach() -> None:
     """Per task point (side A): distance from the base axis, elbow bend, error after a 2 s move + 1 s."""
     from bridges.motion.drivers.sim_arm import BASE_POSE_A, TOOL_LENGTH, SimArm
@@ -303,6 +348,7 @@ def main(argv: Sequence[str]) -> None:
         "sim-arm": sim_arm_cost,
         "reach": sim_arm_reach,
         "track": sim_arm_tracking,
+        "joint": lambda: print(json.dumps(measure_joint_smoother_cost())),
     }[what]()
 
 
