@@ -116,8 +116,8 @@ def _worst_height(arm_cls, stream, capped: bool) -> float:
 @pytest.mark.parametrize(
     "arm_cls, starts, share",
     [
-        # Where each arm is stretched or near its base: (0.45, 0.24) is where the Panda-like
-        # arm's commands rose 4-7 cm in the whole loop.
+        # Turns where each arm is stretched or near its base: in a replay of the whole loop's
+        # setpoints the Panda-like arm's command rose 6.7 cm turning at (0.58, 0.24).
         (SimArm, [(0.3, 0.15), (0.4, 0.4)], 0.7),
         (SimPanda, [(0.45, 0.24), (0.5, 0.15)], 0.85),
     ],

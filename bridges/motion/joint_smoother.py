@@ -408,7 +408,7 @@ class JointSmoother:
         first), so the joint has ``(goal - q) + e`` of run-up to the goal.  A goal velocity
         beyond that is reached only by a wind-up, a loop away from the goal and back, which
         ruckig plans per joint: joints winding up while the others do not put the tool off
-        the Cartesian path (measured: the tool 4-7 cm above and below the table).
+        the Cartesian path (measured: the tool up to 7 cm above the table and 4 cm below it).
         """
         jl, q, qd, qdd = self._jl, self._q[i], self._qd[i], self._qdd[i]
         a, j = jl.max_acceleration[i], jl.max_jerk[i]
