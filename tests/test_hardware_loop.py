@@ -91,9 +91,11 @@ def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch
     # The bridge commands the arm's joints within their limits, so the simulated tool point
     # follows the commanded one (it lagged by 0.13 m p99 with Cartesian smoothing).
     assert s["tracking_error_p99_m"] <= 0.005, why
-    # No false watchdog stops (no setpoint for 0.1 s), and SSM stops are rare.
+    # No false watchdog stops (no setpoint for 0.1 s), and SSM stops are rare: PAPAc keeps
+    # its own margin, so the stop is a backstop (at most 2 per 30 trials; 0-1 measured on
+    # this seed, docs/fidelity.md).
     assert s["watchdog_stops"] == 0, why
-    assert s["protective_stops"] <= 32, why
+    assert s["protective_stops"] <= 2, why
     assert s["restarts"] == {"task": 0, "agent": 0, "tracker": 0, "bridge": 0}
     # The arm reports its keep-out and PAPAc goes round its base on the table side: the
     # measured hand never passes between the base and the edge (before the keep-out, a
