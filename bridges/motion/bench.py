@@ -267,7 +267,7 @@ def measure_joint_smoother_cost(repeats: int = 3) -> dict[str, dict[str, float]]
         stream += [(q, tuple((y - x) * 120 for x, y in zip(p, q))) for p, q in zip(pts, pts[1:])]
     out: dict[str, dict[str, float]] = {}
     for arm_cls in (SimArm, SimPanda):
-        med: dict[str, dict[str, float]] = {}
+        rows: dict[str, dict[str, float]] = {}
         for label, cls in (("capped", JointSmoother), ("uncapped", Uncapped)):
             samples: list[int] = []
             for lap in range(repeats + 1):  # the first lap warms caches up and is dropped
@@ -281,9 +281,9 @@ def measure_joint_smoother_cost(repeats: int = 3) -> dict[str, dict[str, float]]
                         samples.append(time.perf_counter_ns() - t0)
             row = _summary_us(samples)
             out[f"{arm_cls.__name__} {label}"] = row
-            med[label] = row
+            rows[label] = row
         out[f"{arm_cls.__name__} ratio"] = {
-            q: med["capped"][f"{q}_us"] / med["uncapped"][f"{q}_us"] for q in ("median", "p99")
+            q: rows["capped"][f"{q}_us"] / rows["uncapped"][f"{q}_us"] for q in ("median", "p99")
         }
     return out
 
