@@ -14,10 +14,6 @@ from papac_net.argtypes import float_in, input_file, int_in, output_dir
 from papac_net.config import ConfigError, load_toml
 
 
-def _jsonable(d: dict[str, object]) -> dict[str, object]:
-    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
-
-
 def _load(args: argparse.Namespace):
     from papac_net.model import ModelParams
     from papac_net.task import load_task_config
@@ -47,7 +43,7 @@ PROGRESS_MIN_TRIALS = 50
 
 def cmd_sim(args: argparse.Namespace) -> int:
     from papac_net.report import Progress, results_table
-    from papac_net.sim import run_sim, summarise
+    from papac_net.sim import jsonable, run_sim, summarise
     from papac_net.task.record import write_paths_csv, write_trials_csv
 
     params, cfg = _load(args)
@@ -81,7 +77,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if args.out is not None:
         print(f"wrote {args.out / 'trials.csv'} and {args.out / 'paths.csv'}")
     if args.json:
-        print(json.dumps(_jsonable(summary)))
+        print(json.dumps(jsonable(summary)))
     return 0 if summary["trials_completed"] == summary["trials_requested"] else 1
 
 
@@ -110,7 +106,9 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
         summaries = [f.result() for f in futures]  # in seed order
     print(fidelity_table(summaries))
     if args.json:
-        print(json.dumps([_jsonable(s) for s in summaries]))
+        from papac_net.sim import jsonable
+
+        print(json.dumps([jsonable(s) for s in summaries]))
     return 0
 
 

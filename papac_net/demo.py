@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import shutil
 import sys
 import tempfile
@@ -35,7 +34,7 @@ from papac_net.config import load_toml
 from papac_net.model import ModelParams, SubMovement
 from papac_net.nodes.task_node import add_study_args, read_trials
 from papac_net.plugins import load
-from papac_net.sim import AGENT, SimResult, summarise
+from papac_net.sim import AGENT, SimResult, jsonable, summarise
 from papac_net.supervisor import Child, Supervisor, free_port, papac_argv
 
 AGENT_ID, HUMAN_ID = AGENT, "human"
@@ -299,7 +298,7 @@ def run(args: argparse.Namespace) -> int:
         summary.update(watch_mod.bridge_summary(run_dir, watch))
     print(results_table(summary))
     if args.json:
-        print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
+        print(json.dumps(jsonable(summary)))
     if outcome.interrupted:
         return 130
     if outcome.failed:

@@ -165,6 +165,61 @@ def _movements(subs: list[SubMovement]) -> list[SubMovement]:
     return [s for s in subs if s.achieved and s.chord >= MIN_CHORD_M and s.t_end - s.t0 >= MIN_DURATION_S]
 
 
+def progress_times(
+    samples: list[tuple[float, float, float, float]],
+    t0: float,
+    t1: float,
+    fractions: tuple[float, ...] = (1 / 3, 2 / 3),
+) -> list[float]:
+    """When a hand first got each fraction of the way from where it was at ``t0`` to where
+    it was at ``t1`` (s after t0), by straight-line distance to its end point.
+
+    ``samples``: (t s, x, y, z m), in time order.  A hand that first moves away from its
+    end point (a turn) gets there later; NaN for a fraction never reached, or no samples.
+    """
+    seg = [s for s in samples if t0 <= s[0] <= t1]
+    if len(seg) < 2:
+        return [math.nan] * len(fractions)
+    end = seg[-1][1:]
+    d0 = math.dist(seg[0][1:], end)
+    out = []
+    for f in fractions:
+        left = (1.0 - f) * d0
+        out.append(next((s[0] - t0 for s in seg if math.dist(s[1:], end) <= left), math.nan))
+    return out
+
+
+def _movement_times(done: list[TrialRecord], actor: str) -> dict[str, object]:
+    """Reach (disc appears -> first pick) and carry (pick -> placed) of the trials ``actor``
+    picked first and placed without a pass: means (s), and when each was a third and two
+    thirds of the way (``progress_times``, means over the trials)."""
+    mine = [r for r in done if r.first_picker == actor and not r.passes and r.t_first_pick is not None]
+
+    def mean(xs: list[float]) -> float:
+        xs = [x for x in xs if not math.isnan(x)]
+        return statistics.fmean(xs) if xs else math.nan
+
+    reach = [progress_times(r.paths.get(actor, []), r.t_start, r.t_first_pick) for r in mine]  # type: ignore[arg-type]
+    carry = [progress_times(r.paths.get(actor, []), r.t_first_pick, r.t_end) for r in mine]  # type: ignore[arg-type]
+    return {
+        "reach_s": mean([r.t_first_pick - r.t_start for r in mine]),  # type: ignore[operator]
+        "reach_thirds_s": [mean([x[k] for x in reach]) for k in range(2)],
+        "carry_s": mean([r.t_end - r.t_first_pick for r in mine]),  # type: ignore[operator]
+        "carry_thirds_s": [mean([x[k] for x in carry]) for k in range(2)],
+    }
+
+
+def jsonable(summary: dict[str, object]) -> dict[str, object]:
+    """The figures as JSON can carry them: NaN (no such trials) as null, in lists too."""
+
+    def fix(v: object) -> object:
+        if isinstance(v, float) and math.isnan(v):
+            return None
+        return [fix(x) for x in v] if isinstance(v, list) else v
+
+    return {k: fix(v) for k, v in summary.items()}
+
+
 def summarise(res: SimResult) -> dict[str, object]:
     """The session's figures (the JSON summary of ``papac sim``); practice trials are
     left out."""
@@ -204,6 +259,8 @@ def summarise(res: SimResult) -> dict[str, object]:
             math.degrees(statistics.fmean(s.heading_error0 for s in moves)) if moves else math.nan
         ),
         "path_curvature_mean": statistics.fmean(curv) if curv else math.nan,
+        **{f"agent_{k}": v for k, v in _movement_times(done, agent).items()},
+        **{f"partner_{k}": v for k, v in _movement_times(done, partner).items()},
         "submovements": len(moves),
         "sim_time_s": res.sim_time_s,
     }

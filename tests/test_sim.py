@@ -1,10 +1,11 @@
 """The closed loop in one process: completion, liveness over seeds, determinism, the CLI."""
 
 import json
+import math
 
 from papac_net import cli
 from papac_net.model import ModelParams
-from papac_net.sim import run_sim, summarise
+from papac_net.sim import progress_times, run_sim, summarise
 from papac_net.task import load_task_config
 
 CFG = load_task_config()
@@ -71,3 +72,28 @@ def test_cli_bad_params_file_is_a_clear_error(tmp_path, capsys):
     rc = cli.main(["sim", "--trials", "1", "--params", str(f)])
     err = capsys.readouterr().err
     assert rc == 2 and "agent.speed.C_v" in err and "must be > 0" in err and "Traceback" not in err
+
+
+def test_progress_times_on_a_line_and_after_a_turn():
+    line = [(0.1 * k, 0.1 * k, 0.0, 0.0) for k in range(11)]  # 1 m in 1 s at a steady speed
+    a, b = progress_times(line, 0.0, 1.0)
+    assert abs(a - 0.4) < 1e-9 and abs(b - 0.7) < 1e-9  # first samples at or past 1/3 and 2/3
+    # The same end point after first backing off 0.2 m: each third is reached later.
+    back = [(0.1 * k, -0.1 * k, 0.0, 0.0) for k in range(3)]
+    turn = back + [(0.2 + 0.1 * k, -0.2 + 0.1 * k, 0.0, 0.0) for k in range(1, 13)]
+    c, d = progress_times(turn, 0.0, 1.4)
+    assert c > a and d > b
+    assert all(math.isnan(x) for x in progress_times(line, 2.0, 3.0))
+
+
+def test_reach_and_carry_times_add_up_to_the_trials_they_come_from():
+    res = run_sim(P, CFG, trials=30, seed=4)
+    s = summarise(res)
+    for who, actor in (("agent", "papac"), ("partner", "partner")):
+        mine = [r for r in res.records if r.completed and r.first_picker == actor and not r.passes]
+        assert mine, who
+        whole = sum(r.duration for r in mine) / len(mine)
+        assert abs(s[f"{who}_reach_s"] + s[f"{who}_carry_s"] - whole) < 1e-9
+        for phase in ("reach", "carry"):
+            third, two_thirds = s[f"{who}_{phase}_thirds_s"]
+            assert 0.0 < third < two_thirds < s[f"{who}_{phase}_s"], (who, phase)
