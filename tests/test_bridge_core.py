@@ -823,14 +823,16 @@ def test_required_human_never_seen_means_no_motion():
 
 def test_held_while_slowed_means_lagging_the_setpoint():
     """A human standing near the path: SLOWED; held exactly while the hand lags the setpoint
-    by > held_lag_m (in WIDE_BAND, so that the hand is slowed long enough to fall behind)."""
+    by > held_lag_m (in WIDE_BAND, so that the hand is slowed long enough to fall behind;
+    the human ahead of where the hand passes it, so that the hand's travel approaches them
+    for long enough: only that part counts in the band, ``slowed_scale``)."""
     h = Harness(_core(CFG, start=(-0.6, 0.3, 0.1), ssm=WIDE_BAND))
     slowed = []
     for _ in range(2500):
         t = h.k * DT
         if h.k % 8 == 0:
             h.setpoint((min(-0.6 + 1.0 * max(t - 0.6, 0.0), 0.6), 0.3, 0.1), (1.0 if 0.6 < t < 1.8 else 0.0, 0, 0))
-            h.human((0.0, 0.3 + CZ + 0.2, 0.1))  # S_p grows with C + Z_d + Z_r: keep the geometry
+            h.human((0.2, 0.3 + CZ + 0.1, 0.1))  # S_p grows with C + Z_d + Z_r: keep the geometry
         cmd = h.step()
         if cmd.mode is Mode.SLOWED:
             slowed.append((cmd, _dist(cmd.p, h.core.setpoint)))

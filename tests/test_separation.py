@@ -255,6 +255,44 @@ def test_passing_a_still_hand_close_by_settles_at_a_useful_speed_and_keeps_the_c
     assert _at(m, sep, (0.0, u, 0.0), (0, 0, 0), est.time_s, est.distance_m).protective_distance_m < sep
 
 
+def test_the_band_counts_the_robots_own_travel_only_as_far_as_it_approaches():
+    """A hand at rest next to a still human hand (room of 1 cm, the scene of a robot that
+    has just passed the human a disc): steered away or across, its travel during T_r does
+    not close the separation, so the band lets it go faster than toward the human, where
+    it is the same as with no heading.  The condition holds at the speed allowed away:
+    ruckig's stop from it, with v_r = 0, keeps S_p below the separation."""
+    sm = Smoother(LIM, DT)
+    sep = CZ + 0.01  # a still human hand: S_h = C + Z_d + Z_r
+
+    def scale(heading):
+        m = _monitor()
+        d = m.step((0, 0, 0), (0, 0, 0), (sep, 0, 0), (0, 0, 0), 0.02, 0.0, 0.0, heading)
+        assert d.state is SsmState.SLOWED, d
+        return d.v_scale, d.reaction_time_s
+
+    toward, _ = scale((1.0, 0.0, 0.0))
+    unknown, _ = scale(None)
+    oblique, _ = scale((1.0, 1.0, 0.0))
+    across, _ = scale((0.0, -0.3, 0.0))
+    away, t_r = scale((-0.5, 0.0, 0.0))
+    assert toward == unknown == scale((0.0, 0.0, 0.0))[0]
+    assert toward < oblique < across == away
+    assert away > 2.0 * toward, (away, toward)
+    u = away * LIM.max_speed
+    est = sm.stopping((0, 0, 0), (-min(u, LIM.max_velocity[0]), 0, 0), (0, 0, 0))
+    s_p = protective_separation(
+        0.0,
+        0.0,
+        t_r,
+        est.time_s,
+        est.distance_m,
+        CFG.intrusion_distance_m,
+        CFG.human_uncertainty_m,
+        CFG.robot_uncertainty_m,
+    )
+    assert s_p <= sep
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.floats(0.0, 2.5), st.floats(0.0, 0.6), st.floats(0.01, 3.0), st.floats(0.0, 1.0))
 def test_slowed_scale_solves_the_budget(v_h, t_r, budget, phi):

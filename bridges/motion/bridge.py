@@ -551,6 +551,16 @@ class BridgeCore:
                 return True
         return False
 
+    def _heading(self, p: Vec3) -> Vec3 | None:
+        """Where the hand is being steered, for the slowed band: the setpoint's velocity, or,
+        with the setpoint at rest, the way to it; None before the first setpoint."""
+        sp, sv = self._sp_p, self._sp_v
+        if sp is None:
+            return None
+        if sv != (0.0, 0.0, 0.0):
+            return sv
+        return (sp[0] - p[0], sp[1] - p[1], sp[2] - p[2])
+
     def _joints(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None:
         sm = self._smoother
         return sm.joint_state if isinstance(sm, JointSmoother) else None
@@ -580,7 +590,7 @@ class BridgeCore:
                 # commanded velocity and stop (T_s, B_s) are its own too.
                 if x is not None and is_finite3(x) and math.dist(x, human_p) < math.dist(p, human_p):
                     judged = x
-            d = self._monitor.step(judged, v, human_p, human_v, age, stop.time_s, stop.distance_m)
+            d = self._monitor.step(judged, v, human_p, human_v, age, stop.time_s, stop.distance_m, self._heading(p))
             ssm_state, v_scale, why = d.state, d.v_scale, d.reason
             sep = d.separation_m if math.isfinite(d.separation_m) else math.inf
             s_p = d.protective_distance_m if math.isfinite(d.protective_distance_m) else math.inf

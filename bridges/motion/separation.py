@@ -249,14 +249,15 @@ class SeparationMonitor:
         c = self._cfg
         return c.system_reaction_time_s + tracker_age_s + c.loop_period_s
 
-    def slowed_scale(self, separation_m: float, margin_m: float, v_h: float, t_r: float) -> float:
+    def slowed_scale(self, separation_m: float, margin_m: float, v_h: float, t_r: float, toward: float = 1.0) -> float:
         """v_scale in the slowed band (docs/safety.md, "Slowed band").
 
         S_p as a function of the robot's speed u is S_h + R(u), with S_h = v_h T_r + C +
-        Z_d + Z_r and R(u) = u T_r + v_h T(u) + B(u) (T, B: stop from speed u at the weakest
-        braking limits).  The robot may use the fraction phi = margin / min(band, room) of
-        its room = separation - S_h: the largest u with R(u) <= phi room gives v_scale =
-        u / max_speed.
+        Z_d + Z_r and R(u) = u k T_r + v_h T(u) + B(u) (T, B: stop from speed u at the
+        weakest braking limits; k = ``toward`` in [0, 1], the share of the robot's motion
+        that approaches the human, 1 when unknown).  The robot may use the fraction
+        phi = margin / min(band, room) of its room = separation - S_h: the largest u with
+        R(u) <= phi room gives v_scale = u / max_speed.
         """
         c = self._cfg
         s_h = v_h * t_r + c.intrusion_distance_m + c.human_uncertainty_m + c.robot_uncertainty_m
@@ -270,7 +271,7 @@ class SeparationMonitor:
         budget = phi * room
         if budget <= 0.0:
             return 0.0
-        u = self._speed_for_budget(budget, v_h, t_r)
+        u = self._speed_for_budget(budget, v_h, t_r * min(max(toward, 0.0), 1.0))
         return min(1.0, u / self._max_speed)
 
     def _speed_for_budget(self, budget: float, v_h: float, t_r: float) -> float:
@@ -286,6 +287,7 @@ class SeparationMonitor:
         tracker_age_s: float,
         stop_time_s: float,
         stop_distance_m: float,
+        heading: Sequence[float] | None = None,
     ) -> SsmDecision:
         """Decide one period.
 
@@ -293,8 +295,10 @@ class SeparationMonitor:
         latest human hand sample, None if there is none; ``human_v`` (m/s): its filtered
         velocity, None if unknown; ``tracker_age_s``: now minus that sample's capture time.
         ``stop_time_s`` (T_s) and ``stop_distance_m`` (B_s): ruckig's stop from the current
-        commanded state.  Invalid input (non-finite, no human, tracker too old) gives a
-        protective stop, never an exception.
+        commanded state.  ``heading``: where the robot hand is being steered (any length;
+        None or zero: unknown), for the slowed band only (``slowed_scale``'s ``toward``).
+        Invalid input (non-finite, no human, tracker too old) gives a protective stop,
+        never an exception.
         """
         c = self._cfg
         r_p, r_v, h_p = finite_vec3(robot_p), finite_vec3(robot_v), finite_vec3(human_p)
@@ -352,8 +356,14 @@ class SeparationMonitor:
         # speed regulates itself to the band's edge.
         slow_until = c.slow_band_m + (c.slow_hysteresis_m if self._state is SsmState.SLOWED else 0.0)
         if margin < slow_until:
+            toward = 1.0
+            hd = finite_vec3(heading)
+            if hd is not None and sep > 1e-9:
+                norm = math.sqrt(hd[0] ** 2 + hd[1] ** 2 + hd[2] ** 2)
+                if norm > 1e-9:
+                    toward = max(0.0, (hd[0] * nx + hd[1] * ny + hd[2] * nz) / norm)
             return decide(
-                SsmState.SLOWED, self.slowed_scale(sep, margin, v_h, t_r), "separation within the slowed band"
+                SsmState.SLOWED, self.slowed_scale(sep, margin, v_h, t_r, toward), "separation within the slowed band"
             )
         return decide(SsmState.TRACKING, 1.0, "clear")
 
