@@ -6,7 +6,7 @@ import math
 from types import SimpleNamespace
 
 from papac_net.model import HandAgent, ModelParams
-from papac_net.nodes.agent_node import REANCHOR_SPEED_MPS, AgentLoop, Inputs
+from papac_net.nodes.agent_node import DRAWN_M, REANCHOR_SPEED_MPS, AgentLoop, Inputs
 from papac_net.task import load_task_config
 
 P = ModelParams()
@@ -96,3 +96,23 @@ def test_avoidance_is_on_only_while_bridged_and_the_bridge_state_is_fresh():
         inp2.bridge_arrival = unbridged.model_t + PERIOD
     _ticks(unbridged, 1, unbridged.model_t)
     assert not unbridged.per.avoid
+
+
+def test_a_model_beyond_the_leash_of_a_hand_standing_still_is_re_anchored():
+    """The arm cannot reach the setpoint (next to its own base, say) and stands still 0.11 m
+    from the model: between the leash (0.08 m) and the re-anchoring lag (0.15 m).  The
+    leash lets the model go no faster than that hand, 0 m/s, so without re-anchoring
+    neither would move again; after STUCK_S the model is brought to the hand (from where
+    it sets out for its goal again).  A hand that is following (moving) is left alone."""
+    for speed, drawn in ((0.0, True), (0.3, False)):
+        loop, inp, sp = _loop()
+        t = _ticks(loop, 1, loop.model_t)
+        x0, y0 = sp.sent[-1]["p"][:2]
+        hand = (x0 - 0.11, y0)
+        with inp.lock:
+            inp.actual, inp.actual_arrival = (*hand, 0.0, speed), t + 10.0
+        before = len(sp.sent)
+        t = _ticks(loop, int(0.5 / PERIOD), t)
+        nearest = min(math.dist(s["p"][:2], hand) for s in sp.sent[before:])
+        assert (nearest < DRAWN_M + 1e-6) is drawn, (speed, nearest)
+        assert loop.drawing is False or drawn

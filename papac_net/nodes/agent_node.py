@@ -13,8 +13,9 @@ the latest inputs, ``hand/<id>/actual`` while nothing else moves the hand, and
 - The model integrates with its fixed step (1 ms) to catch up with the wall clock each
   period, never more than 0.1 s at once (a stalled process resumes, not fast-forwards).
 - ``--bridged``: a motion bridge moves the hand and publishes ``hand/<id>/actual``.  While
-  the bridge holds the hand back (a protective or watchdog stop, the bridge's ``held``, or
-  the real hand lagging the model by more than 15 cm), the model re-anchors to the actual
+  the bridge holds the hand back (a protective or watchdog stop, the bridge's ``held``, the
+  real hand lagging the model by more than 15 cm, or standing still with the model beyond
+  the leash: :data:`STUCK_S`), the model re-anchors to the actual
   hand instead of integrating away from it, and a pass is released where the hand was
   held.  The re-anchoring moves the setpoint at most :data:`REANCHOR_SPEED_MPS`, so the
   bridge never sees it jump (a jump is refused, and refusals for 0.1 s are a watchdog
@@ -61,6 +62,14 @@ MAX_CATCH_UP_S = 0.1
 # the disc before the model lowers it.
 REANCHOR_LAG_M = 0.15
 REANCHOR_LAG_RELEASING_M = 0.04
+# Beyond the leash the model goes no faster than the real hand: if that hand stands still
+# (its setpoint out of the arm's reach, say next to the arm's own base), so does the model,
+# and neither moves again.  A real hand this slow for this long with the model beyond the
+# leash is not following it: the model is re-anchored to it, as if held, until it is back
+# within DRAWN_M of it.
+STUCK_SPEED_MPS = 0.02
+STUCK_S = 0.2
+DRAWN_M = 0.005
 ACTUAL_STALE_S = 0.1
 STOP_MODES = ("protective_stop", "watchdog_stop")
 # The bridge publishes its state at 50 Hz: older than this, the model stops using S_p.
@@ -187,6 +196,8 @@ class AgentLoop:
         self.relocating = False  # a side change: the bridge is moving the hand to the new side
         self.relocations_seen = 0  # the bridge's relocations counter at the side change
         self.last_tick = self.model_t
+        self.stuck_s = 0.0  # how long the real hand has stood still with the model beyond the leash
+        self.drawing = False  # re-anchoring the model to a real hand that stood still (STUCK_S)
 
     def tick(self, now: float, periodic: bool = True) -> None:
         """Perceive, integrate up to ``now`` (monotonic s), publish the setpoint.
@@ -235,13 +246,18 @@ class AgentLoop:
                 real = None
         if real is not None:
             lag = ((agent.x - real[0]) ** 2 + (agent.y - real[1]) ** 2) ** 0.5
-            per.held = stopped or lag > (REANCHOR_LAG_RELEASING_M if agent.releasing else REANCHOR_LAG_M)
+            fp = agent.params.follow
+            beyond = self.bridged and fp.leash and lag > fp.leash and real[3] < STUCK_SPEED_MPS
+            self.stuck_s = self.stuck_s + max(now - self.last_tick, 0.0) if beyond else 0.0
+            self.drawing = self.stuck_s >= STUCK_S or (self.drawing and lag > DRAWN_M)
+            per.held = (
+                stopped or lag > (REANCHOR_LAG_RELEASING_M if agent.releasing else REANCHOR_LAG_M) or self.drawing
+            )
             if per.held:
                 # Toward the real hand, no faster than the bridge accepts a setpoint to move.
                 step = REANCHOR_SPEED_MPS * max(now - self.last_tick, 0.0)
                 f = 1.0 if lag <= step else step / lag
                 agent.reanchor(agent.x + f * (real[0] - agent.x), agent.y + f * (real[1] - agent.y), speed=real[3])
-            fp = agent.params.follow
             per.speed_cap = leash_cap(lag, real[3], fp.leash, fp.leash_time) if self.bridged and fp.leash else math.inf
         else:
             per.held = False
