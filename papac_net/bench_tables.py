@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import statistics
 import sys
@@ -52,6 +51,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from papac_net.sim import jsonable
 from papac_net.supervisor import Child, Supervisor, free_port, papac_argv
 from papac_net.wire import contract as c
 from papac_net.wire import session as ws
@@ -368,7 +368,7 @@ def run_cli(args: argparse.Namespace, emit: Callable[[str], None] = print) -> in
     if a child dies or a table never answers."""
     try:
         for fig in bench_tables(args.tables, args.seconds, args.network, args.out, args.trigger):
-            emit(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in fig.items()}))
+            emit(json.dumps(jsonable(fig)))
     except BenchError as e:
         print(f"papac bench tables: {e}", file=sys.stderr)
         return 1
