@@ -6,6 +6,7 @@ import math
 from types import SimpleNamespace
 
 from papac_net.model import HandAgent, ModelParams
+from papac_net.model.leash import leash_cap
 from papac_net.nodes.agent_node import DRAWN_M, REANCHOR_SPEED_MPS, AgentLoop, Inputs
 from papac_net.task import load_task_config
 
@@ -116,3 +117,38 @@ def test_a_model_beyond_the_leash_of_a_hand_standing_still_is_re_anchored():
         nearest = min(math.dist(s["p"][:2], hand) for s in sp.sent[before:])
         assert (nearest < DRAWN_M + 1e-6) is drawn, (speed, nearest)
         assert loop.drawing is False or drawn
+
+
+def test_after_a_brake_and_go_the_leash_is_close_for_a_while():
+    """A second workspace-guard brake (the bridge's counter moves on) within close_s of the
+    first shortens the leash to close_leash for close_s: a model 6 cm ahead of a hand
+    moving at 0.3 m/s may then go no faster than that hand; otherwise, and once close_s
+    has passed, (leash - lag) / leash_time faster.  One brake alone leaves the leash."""
+    follow = P.agent.follow
+    loop, inp, sp = _loop()
+    t = _ticks(loop, 1, loop.model_t)
+
+    def cap(t, brakes):
+        """The speed cap of one tick with the real hand 6 cm behind the model at 0.3 m/s."""
+        with inp.lock:
+            inp.actual, inp.actual_arrival = (loop.agent.x - 0.06, loop.agent.y, 0.0, 0.3), t + 1.0
+            inp.wall_brakes = brakes
+        return _ticks(loop, 1, t), loop.per.speed_cap
+
+    free = leash_cap(0.06, 0.3, follow.leash, follow.leash_time)
+    assert free > 0.3 + 1e-6 and follow.close_leash < 0.06 < follow.leash
+    t, before = cap(t, 0)
+    assert math.isclose(before, free), before
+    t, once = cap(t, 1)
+    assert math.isclose(once, free), once  # one brake: the leash as it is
+    t = _ticks(loop, int(1.5 * follow.close_s / PERIOD), t)
+    t, late = cap(t, 2)
+    assert math.isclose(late, free), late  # a second one, but not within close_s
+    t, again = cap(t, 3)
+    assert again == 0.3, again  # brake and go: beyond the close leash, no faster than the hand
+    t = _ticks(loop, int(0.5 * follow.close_s / PERIOD), t)
+    t, still = cap(t, 3)
+    assert still == 0.3, still
+    t = _ticks(loop, int(follow.close_s / PERIOD), t)
+    t, after = cap(t, 3)  # no brake since: the leash is back
+    assert math.isclose(after, free), after

@@ -182,11 +182,25 @@ class FollowParams:
         "the model's hand runs at most about this far ahead of the real hand (0: no leash)",
     )
     leash_time: float = param(
-        0.1,
+        0.2,
         "s",
-        "ours: about the speed loop's response time (eq 7)",
+        'ours: measured with both simulated arms (docs/model.md, "Keeping pace")',
         "(0, 10]",
         "the model may be faster than the real hand by (leash - lag) / this",
+    )
+    close_leash: float = param(
+        0.04,
+        "m",
+        'ours: the Panda-like arm braking and going (docs/model.md, "Keeping pace")',
+        "[0, 1]",
+        "the leash for close_s after a brake and go: two workspace-guard brakes within close_s (0: off)",
+    )
+    close_s: float = param(
+        0.5,
+        "s",
+        'ours: the Panda-like arm braking and going (docs/model.md, "Keeping pace")',
+        "[0, 10]",
+        "two workspace-guard brakes this close are a brake and go; the close leash then holds this long",
     )
 
 

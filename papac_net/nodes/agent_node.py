@@ -21,7 +21,10 @@ the latest inputs, ``hand/<id>/actual`` while nothing else moves the hand, and
   bridge never sees it jump (a jump is refused, and refusals for 0.1 s are a watchdog
   stop); after a side change it waits until the bridge has moved the hand to the new side.
   Between holds, the model is kept on a leash of the actual hand (papac_net/model/leash.py),
-  so it does not run ahead of an arm that cannot keep up.
+  so it does not run ahead of an arm that cannot keep up; after a brake and go (the
+  bridge's ``workspace_brakes`` counter moving on twice within ``follow.close_s``) the
+  leash is ``follow.close_leash`` for ``follow.close_s``, so the arm sets off again close
+  behind the model.
 - ``--bridged`` and the bridge's state fresh: the model avoids the co-actor's moving hand
   and keeps the separation above the bridge's S_p itself (``Perception.avoid``,
   papac_net/model/avoid.py and margin.py), so the bridge's slowed band and stops are a
@@ -148,6 +151,7 @@ class Inputs:
         self.bridge_arrival = -1e9
         self.s_p = math.nan  # m, the bridge's protective separation distance (nan: it has none)
         self.relocations = 0  # the bridge's count of side changes done
+        self.wall_brakes = 0  # the bridge's count of workspace-guard brakes
 
 
 def keep_out_from_wire(ko: Any) -> KeepOut | None:
@@ -198,6 +202,9 @@ class AgentLoop:
         self.last_tick = self.model_t
         self.stuck_s = 0.0  # how long the real hand has stood still with the model beyond the leash
         self.drawing = False  # re-anchoring the model to a real hand that stood still (STUCK_S)
+        self.close_until = -math.inf  # the close leash holds until then (monotonic s)
+        self.wall_brakes_seen = 0  # the bridge's workspace_brakes counter when last read
+        self.last_wall_brake = -math.inf  # when it last moved on (monotonic s)
 
     def tick(self, now: float, periodic: bool = True) -> None:
         """Perceive, integrate up to ``now`` (monotonic s), publish the setpoint.
@@ -222,6 +229,7 @@ class AgentLoop:
             per.avoid = self.bridged and now - inp.bridge_arrival <= BRIDGE_STALE_S
             per.s_p = inp.s_p
             relocations = inp.relocations
+            wall_brakes = inp.wall_brakes
         if my_side is not None and my_side != self.side:
             sl = self.layout.side(my_side)
             first = self.side is None
@@ -247,7 +255,16 @@ class AgentLoop:
         if real is not None:
             lag = ((agent.x - real[0]) ** 2 + (agent.y - real[1]) ** 2) ** 0.5
             fp = agent.params.follow
-            beyond = self.bridged and fp.leash and lag > fp.leash and real[3] < STUCK_SPEED_MPS
+            if wall_brakes > self.wall_brakes_seen:
+                # Braked again within close_s of the last brake: brake and go.  Setting off
+                # from rest, a model that lunges ahead asks the arm's joints for targets they
+                # reach only late, and the arm brakes again (docs/model.md).
+                if now - self.last_wall_brake < fp.close_s:
+                    self.close_until = now + fp.close_s
+                self.last_wall_brake = now
+            self.wall_brakes_seen = wall_brakes
+            leash = min(fp.leash, fp.close_leash) if fp.close_leash and now < self.close_until else fp.leash
+            beyond = self.bridged and leash and lag > leash and real[3] < STUCK_SPEED_MPS
             self.stuck_s = self.stuck_s + max(now - self.last_tick, 0.0) if beyond else 0.0
             self.drawing = self.stuck_s >= STUCK_S or (self.drawing and lag > DRAWN_M)
             per.held = (
@@ -258,7 +275,7 @@ class AgentLoop:
                 step = REANCHOR_SPEED_MPS * max(now - self.last_tick, 0.0)
                 f = 1.0 if lag <= step else step / lag
                 agent.reanchor(agent.x + f * (real[0] - agent.x), agent.y + f * (real[1] - agent.y), speed=real[3])
-            per.speed_cap = leash_cap(lag, real[3], fp.leash, fp.leash_time) if self.bridged and fp.leash else math.inf
+            per.speed_cap = leash_cap(lag, real[3], leash, fp.leash_time) if self.bridged and leash else math.inf
         else:
             per.held = False
             per.speed_cap = math.inf
@@ -370,6 +387,7 @@ def run(args: argparse.Namespace) -> int:
                 inp.s_p = msg.s_p_m if msg.s_p_m < 1000.0 else math.nan
                 inp.bridge_arrival = time.monotonic()
                 inp.relocations = msg.counters.get("relocations", inp.relocations)
+                inp.wall_brakes = msg.counters.get("workspace_brakes", inp.wall_brakes)
 
         node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, me), on_actual)
         node.subscribe(c.Kind.BRIDGE_STATE, c.bridge_state_key(table, me), on_bridge)

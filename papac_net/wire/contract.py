@@ -414,7 +414,11 @@ REGISTRY: dict[Kind, KeySpec] = {
                 Field("separation_m", Float(0.0, 1000.0, "m"), "current human-robot separation"),
                 Field("s_p_m", Float(0.0, 1000.0, "m"), "protective separation distance required now"),
                 Field("v_scale", Float(0.0, 1.0), "speed scaling applied, 0..1"),
-                Field("counters", MapOf(Text(64), COUNT, 64), "event counters (stops, rejections, ...)"),
+                Field(
+                    "counters",
+                    MapOf(Text(64), COUNT, 64),
+                    "event counters (stops, rejections, ...); the agent reads relocations and workspace_brakes",
+                ),
                 Field(
                     "held",
                     Bool(),

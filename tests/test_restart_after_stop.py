@@ -1,0 +1,95 @@
+"""PAPAc setting off again after the motion bridge stopped its arm (the close leash).
+
+The agent node's period (``AgentLoop``) drives the real ``BridgeCore`` and the simulated
+Panda-like arm (MuJoCo physics, ruckig over the joints) in one process, with no network:
+each agent period the loop reads the arm's measured hand and the bridge's mode, the
+bridge takes the setpoint and runs its 1 kHz periods.  The scene is one seen in the whole
+loop: PAPAc carries a disc from near its edge of the table towards the nearest target,
+a move the arm makes mostly with its shoulder and elbow.  Starting from rest, the joint
+targets of a model that runs ahead of the arm are reached only late (ruckig's
+time-synchronised profiles wait), the tool dips under the table's plane, the workspace
+guard brakes, and the restart does the same: brake and go, the disc never placed.
+The node's answer to a brake and go is a close leash for a while (``follow.close_leash``).
+"""
+
+import dataclasses
+import logging
+import math
+from types import SimpleNamespace
+
+from bridges.motion.bridge import BridgeConfig, BridgeCore
+from bridges.motion.drivers.sim_panda import SimPanda
+from bridges.motion.limits import MotionLimits
+from bridges.motion.separation import SeparationConfig
+from papac_net.model import HandAgent, ModelParams
+from papac_net.nodes.agent_node import AgentLoop, Inputs
+from papac_net.task import load_task_config
+
+P = ModelParams()
+LAYOUT = load_task_config().layout
+START = (0.42, 0.197, 0.0)  # m, table frame: where the arm stands holding the disc
+TARGET = (0.6, 0.0836)  # the nearest target (layout.toml)
+AGENT_PERIOD_S = 0.008  # 125 Hz, close to the agent's 120 Hz and a whole number of bridge periods
+BRIDGE_PERIOD_S = 0.001
+
+
+class Out:
+    def __init__(self) -> None:
+        self.sent: list[dict] = []
+
+    def send(self, **fields) -> None:
+        self.sent.append(fields)
+
+
+def _carry(follow, seconds: float = 4.0):
+    """(time the arm's hand is within 3 cm of the target s or None, workspace brakes, bridge stops seen)."""
+    arm = SimPanda("A", start=START)
+    arm.start()
+    core = BridgeCore(MotionLimits(), SeparationConfig(), BridgeConfig(require_human=False), arm.actual(), arm=arm)
+    node = SimpleNamespace(log=logging.getLogger("test"), inbox=SimpleNamespace(rejected_counts=dict))
+    inp = Inputs()
+    v = inp.view
+    v.sides, v.hands, v.trial, v.phase = {"papac": "A"}, {"papac": START}, 0, "held"
+    v.holder, v.disc_x, v.disc_y = "papac", START[0], START[1]
+    v.target_x, v.target_y = TARGET
+    inp.keep_out = arm.keep_out
+    agent = HandAgent(dataclasses.replace(P.agent, follow=follow), dt=P.dt)
+    sp = Out()
+    loop = AgentLoop("papac", agent, inp, LAYOUT, node, 0.25, sp, Out(), None, bridged=True)
+    t = loop.model_t
+    mode, held, stops, prev = "tracking", False, 0, arm.actual()
+    per_tick = round(AGENT_PERIOD_S / BRIDGE_PERIOD_S)
+    for k in range(int(seconds / AGENT_PERIOD_S)):
+        hand = arm.actual()
+        speed = math.hypot(hand[0] - prev[0], hand[1] - prev[1]) / AGENT_PERIOD_S if k else 0.0
+        prev = hand
+        with inp.lock:
+            inp.actual, inp.actual_arrival = (hand[0], hand[1], hand[2], speed), t
+            inp.bridge_mode, inp.bridge_held, inp.bridge_arrival = mode, held, t
+            inp.wall_brakes = core.counters["workspace_brakes"]
+        loop.tick(t)
+        s = sp.sent[-1]
+        core.offer_setpoint(t, s["p"], s["vel"])
+        was_stopped = mode != "tracking" and mode != "slowed"
+        for n in range(per_tick):
+            cmd = core.step(t + n * BRIDGE_PERIOD_S, arm.actual())
+            arm.command_joints(*cmd.joints)
+        mode, held = str(cmd.mode), cmd.held
+        stops += (mode != "tracking" and mode != "slowed") and not was_stopped
+        if math.hypot(hand[0] - TARGET[0], hand[1] - TARGET[1]) < 0.03:
+            return k * AGENT_PERIOD_S, core.counters["workspace_brakes"], stops
+        t += AGENT_PERIOD_S
+    return None, core.counters["workspace_brakes"], stops
+
+
+def test_after_a_stop_the_model_keeps_close_to_the_arm_and_the_carry_ends():
+    follow = P.agent.follow
+    assert 0.0 < follow.close_leash < follow.leash and follow.close_s > 0.0
+    # Control: the same node without the close leash brakes and goes for the whole time.
+    t_off, brakes_off, stops_off = _carry(dataclasses.replace(follow, close_leash=0.0))
+    assert t_off is None and brakes_off >= 5, (t_off, brakes_off)
+    # With it the arm, braked twice at the start, sets off close behind the model and
+    # places the disc.
+    t_on, brakes_on, stops_on = _carry(follow)
+    assert t_on is not None and t_on < 2.5, (t_on, brakes_on)
+    assert 2 <= brakes_on <= 3 and stops_on <= 3, (stops_on, brakes_on)
