@@ -65,7 +65,7 @@ class Layout:
     contact_height: float = param(
         0.03,
         "m",
-        "ours: above both arms' commands off the table (1.1-1.4 cm and 1.7-1.8 cm p99; docs/fidelity.md)",
+        "ours: above both arms' commands off the table (0.5-0.6 cm and 1.5-1.9 cm p99; docs/fidelity.md)",
         "positive",
         "a hand above this height touches nothing (and releases a held disc)",
     )
