@@ -26,12 +26,13 @@ class Out:
         self.sent.append(fields)
 
 
-def _loop(bridged: bool = True):
+def _loop(bridged: bool = True, agent: HandAgent | None = None):
     node = SimpleNamespace(log=logging.getLogger("test"), inbox=SimpleNamespace(rejected_counts=dict))
     inp = Inputs()
     inp.view.sides = {"papac": "A", "human": "B"}
     sp = Out()
-    loop = AgentLoop("papac", HandAgent(P.agent, dt=P.dt), inp, LAYOUT, node, 0.25, sp, Out(), None, bridged=bridged)
+    agent = HandAgent(P.agent, dt=P.dt) if agent is None else agent
+    loop = AgentLoop("papac", agent, inp, LAYOUT, node, 0.25, sp, Out(), None, bridged=bridged)
     return loop, inp, sp
 
 

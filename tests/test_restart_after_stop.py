@@ -13,32 +13,21 @@ The node's answer to a brake and go is a close leash for a while (``follow.close
 """
 
 import dataclasses
-import logging
 import math
-from types import SimpleNamespace
+
+from test_agent_loop import _loop
 
 from bridges.motion.bridge import BridgeConfig, BridgeCore
 from bridges.motion.drivers.sim_panda import SimPanda
 from bridges.motion.limits import MotionLimits
 from bridges.motion.separation import SeparationConfig
 from papac_net.model import HandAgent, ModelParams
-from papac_net.nodes.agent_node import AgentLoop, Inputs
-from papac_net.task import load_task_config
 
 P = ModelParams()
-LAYOUT = load_task_config().layout
 START = (0.42, 0.197, 0.0)  # m, table frame: where the arm stands holding the disc
 TARGET = (0.6, 0.0836)  # the nearest target (layout.toml)
 AGENT_PERIOD_S = 0.008  # 125 Hz, close to the agent's 120 Hz and a whole number of bridge periods
 BRIDGE_PERIOD_S = 0.001
-
-
-class Out:
-    def __init__(self) -> None:
-        self.sent: list[dict] = []
-
-    def send(self, **fields) -> None:
-        self.sent.append(fields)
 
 
 def _carry(follow, seconds: float = 4.0):
@@ -46,16 +35,12 @@ def _carry(follow, seconds: float = 4.0):
     arm = SimPanda("A", start=START)
     arm.start()
     core = BridgeCore(MotionLimits(), SeparationConfig(), BridgeConfig(require_human=False), arm.actual(), arm=arm)
-    node = SimpleNamespace(log=logging.getLogger("test"), inbox=SimpleNamespace(rejected_counts=dict))
-    inp = Inputs()
-    v = inp.view
-    v.sides, v.hands, v.trial, v.phase = {"papac": "A"}, {"papac": START}, 0, "held"
+    loop, inp, sp = _loop(agent=HandAgent(dataclasses.replace(P.agent, follow=follow), dt=P.dt))
+    v = inp.view  # alone at the table (no co-actor present), holding the disc
+    v.hands, v.trial, v.phase = {"papac": START}, 0, "held"
     v.holder, v.disc_x, v.disc_y = "papac", START[0], START[1]
     v.target_x, v.target_y = TARGET
     inp.keep_out = arm.keep_out
-    agent = HandAgent(dataclasses.replace(P.agent, follow=follow), dt=P.dt)
-    sp = Out()
-    loop = AgentLoop("papac", agent, inp, LAYOUT, node, 0.25, sp, Out(), None, bridged=True)
     t = loop.model_t
     mode, held, stops, prev = "tracking", False, 0, arm.actual()
     per_tick = round(AGENT_PERIOD_S / BRIDGE_PERIOD_S)
@@ -82,11 +67,11 @@ def _carry(follow, seconds: float = 4.0):
     return None, core.counters["workspace_brakes"], stops
 
 
-def test_after_a_stop_the_model_keeps_close_to_the_arm_and_the_carry_ends():
+def test_after_a_brake_and_go_the_model_keeps_close_to_the_arm_and_the_carry_ends():
     follow = P.agent.follow
     assert 0.0 < follow.close_leash < follow.leash and follow.close_s > 0.0
     # Control: the same node without the close leash brakes and goes for the whole time.
-    t_off, brakes_off, stops_off = _carry(dataclasses.replace(follow, close_leash=0.0))
+    t_off, brakes_off, _ = _carry(dataclasses.replace(follow, close_leash=0.0))
     assert t_off is None and brakes_off >= 5, (t_off, brakes_off)
     # With it the arm, braked twice at the start, sets off close behind the model and
     # places the disc.
