@@ -151,6 +151,12 @@ def results_table(summary: dict[str, object]) -> str:
         f"partner picked first: {_pct(s['partner_pick_share'])}   "  # type: ignore[arg-type]
         f"partner passes: {_pct(s['partner_pass_rate'])}   seed {s['seed']}"
     )  # type: ignore[arg-type]
+    bound = s.get("trial_time_bound_mean_s")
+    if isinstance(bound, float) and math.isfinite(bound):
+        lines.append(
+            f"the arm's bound: trial time {bound:.2f} s at its joint limits on PAPAc's paths "
+            f"(this run {s['trial_time_mean_s']:.2f} s)"
+        )
     lines.append("paper: mean (SD) over pairs; band: a PAPAc-human session of 2 x 150 trials (docs/fidelity.md)")
     return "\n".join(lines)
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from netutil import records
 
+from bridges.motion import path_time
 from bridges.motion.drivers.sim_arm import default_base_pose
 
 
@@ -40,7 +41,7 @@ def running_nodes() -> str:
     return "\n".join(found)
 
 
-def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch):
+def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch, capsys):
     # 32 trials asked, >= 30 must complete: a trial the arm cannot finish within the
     # task's 20 s (docs/fidelity.md, bridge section) is recorded, not hidden; the safety
     # figures below must hold for every one of them.
@@ -97,6 +98,20 @@ def test_sim_arm_loop_30_trials_no_limit_or_separation_violation(tmp_path, watch
     assert s["watchdog_stops"] == 0, why
     assert s["protective_stops"] <= 2, why
     assert s["restarts"] == {"task": 0, "agent": 0, "tracker": 0, "bridge": 0}
+    # The arm's bound on its own paths (time-optimal at its joint limits, jerk free) is a
+    # lower bound: no movement the bridge commanded beat it, and every one got a bound.
+    bounds = {k: s.get(k) for k in (
+        "agent_reach_s", "agent_reach_bound_s", "agent_carry_s", "agent_carry_bound_s", "trial_time_mean_s",
+        "trial_time_bound_mean_s", "movements_bounded", "movements_unbounded", "movement_bound_ratio_max")}  # fmt: skip
+    assert s["movements_bounded"] >= 30 and s["movements_unbounded"] == 0, bounds
+    assert 0.3 < s["movement_bound_ratio_max"] <= 1.0, bounds
+    assert 0.5 < s["agent_reach_bound_s"] < s["agent_reach_s"], bounds
+    assert 0.5 < s["agent_carry_bound_s"] < s["agent_carry_s"], bounds
+    assert 2.0 < s["trial_time_bound_mean_s"] < s["trial_time_mean_s"], bounds
+    # The same figures from the run folder afterwards, as a user computes them.
+    path_time.main([str(tmp_path / "run")])
+    again = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert again == {k: s[k] for k in again}
     # The arm reports its keep-out and PAPAc goes round its base on the table side: the
     # measured hand never passes between the base and the edge (before the keep-out, a
     # fifth of straight paths between task points did).

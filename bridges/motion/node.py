@@ -472,5 +472,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         loop.driver.stop()
         if args.stats is not None:
-            args.stats.write_text(json.dumps(loop.stats(pacer, rate)))
+            # Which driver: the demo's watch rebuilds it (not started) for the arm's bound.
+            driver_info = {"driver": args.driver, "driver_options": options, "period_s": period}
+            args.stats.write_text(json.dumps({**loop.stats(pacer, rate), **driver_info}))
         node.close()

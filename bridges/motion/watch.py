@@ -1,6 +1,7 @@
 """The demo's independent watch on a motion bridge: every published command checked
 against the limits (:class:`bridges.motion.checker.StreamChecker`) from another process
-than the bridge's, and the bridge's figures for the demo's JSON summary.
+than the bridge's, and the bridge's figures for the demo's JSON summary, with the arm's
+bound on its own paths (:mod:`bridges.motion.path_time`) for a joint-space driver.
 
 Registered as the ``papac.watches`` plug-in ``motion`` (papac_net never imports bridges/).
 """
@@ -14,7 +15,9 @@ from pathlib import Path
 
 from bridges.motion.checker import StreamChecker
 from bridges.motion.config import MotionConfig
+from bridges.motion.path_time import movement_bounds, run_arms
 from papac_net.config import load_toml
+from papac_net.nodes.task_node import read_trials
 from papac_net.wire import contract as c
 from papac_net.wire.codec import WireError, decode
 from papac_net.wire.session import open_session
@@ -35,6 +38,7 @@ class CommandWatch:
     ) -> None:
         """``port``: the loopback port the table's task (or router) listens on;
         ``zenoh_config``: a client config to open instead (a secure table's certificate)."""
+        self.agent = agent
         mc = load_toml(MotionConfig, config_path)
         lim, sep = mc.limits, mc.separation
         self.checker = StreamChecker(
@@ -113,4 +117,7 @@ def bridge_summary(run_dir: Path, watch: CommandWatch) -> dict[str, object]:
     out["bridge_loop"] = {
         k: stats.get(k) for k in ("period_p50_ms", "period_p99_ms", "period_max_ms", "jitter_p99_ms", "missed_share")
     }
+    arms = run_arms(run_dir, stats)
+    if arms:
+        out.update(movement_bounds(read_trials(run_dir / "trials.jsonl"), arms, watch.agent))
     return out
