@@ -25,6 +25,24 @@ def test_one_joint_on_a_straight_path_takes_the_bang_bang_time(distance):
     assert t == pytest.approx(bang_bang(distance, 2.0, 10.0), rel=0.01)
 
 
+def test_a_path_entered_or_left_moving_takes_less():
+    q = np.linspace(0.0, 3.0, 61)[:, None]
+    rest = pt.fastest_time(q, [2.0], [10.0])
+    # Entered at full speed: no run-up, only the stop (d / v + v / (2 a)); left at full
+    # speed too: d / v.  A speed above the limit is lowered to what the limits allow.
+    assert pt.fastest_time(q, [2.0], [10.0], (2.0, 0.0)) == pytest.approx(3.0 / 2.0 + 2.0 / 20.0, rel=0.01)
+    assert pt.fastest_time(q, [2.0], [10.0], (2.0, 2.0)) == pytest.approx(3.0 / 2.0, rel=0.01)
+    assert pt.fastest_time(q, [2.0], [10.0], (9.0, 0.0)) < rest
+
+
+def test_end_speeds_are_the_timed_paths_own():
+    samples = [(0.01 * k, 0.3 * (0.01 * k), 0.0, 0.0) for k in range(11)]  # 0.3 m/s for 0.1 s
+    samples += [(0.1 + 0.01 * k, 0.03 + 0.1 * (0.01 * k), 0.0, 0.0) for k in range(1, 11)]  # then 0.1 m/s
+    first, last = pt.end_speeds(samples)
+    assert first == pytest.approx(0.3) and last == pytest.approx(0.1)
+    assert pt.end_speeds(samples[:1]) == (0.0, 0.0)
+
+
 def test_the_slowest_joint_sets_the_time_and_the_time_scales_with_the_limits():
     # Joint 1 moves twice as far as joint 0 at the same limits: it alone sets the time.
     q = np.stack([np.linspace(0.0, 1.0, 51), np.linspace(0.0, 2.0, 51)], axis=1)
@@ -116,8 +134,10 @@ def test_the_run_figures_put_each_movement_at_its_bound():
     other = trial("human", [(1.0, "human")], [], t_end=3.0)  # PAPAc took no part: as measured
     practice = trial("papac", [(t_pick, "papac")], [], t_end=t_end, path=path, practice=True)
     f = pt.movement_bounds([rec, other, practice], {"A": arm})
-    reach, _ = pt.path_time(arm, [p[1:] for p in path if p[0] <= t_pick])
-    carry, _ = pt.path_time(arm, [p[1:] for p in path if p[0] >= t_pick])
+    # The reach and the carry leave and arrive at 0.1 m/s.
+    reach, _ = pt.path_time(arm, [p[1:] for p in path if p[0] <= t_pick], speeds=(0.1, 0.1))
+    carry, _ = pt.path_time(arm, [p[1:] for p in path if p[0] >= t_pick], speeds=(0.1, 0.1))
+    assert reach < pt.path_time(arm, [p[1:] for p in path if p[0] <= t_pick])[0]
     assert f["agent_reach_bound_s"] == pytest.approx(reach, rel=0.02)
     assert f["agent_carry_bound_s"] == pytest.approx(carry, rel=0.02)
     assert 0.0 < reach < t_pick and 0.0 < carry < t_end - t_pick

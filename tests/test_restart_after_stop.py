@@ -9,7 +9,9 @@ a move the arm makes mostly with its shoulder and elbow.  Starting from rest, th
 targets of a model that runs ahead of the arm are reached only late (ruckig's
 time-synchronised profiles wait), the tool dips under the table's plane, the workspace
 guard brakes, and the restart does the same: brake and go, the disc never placed.
-The node's answer to a brake and go is a close leash for a while (``follow.close_leash``).
+Two answers, each enough alone: the node's close leash for a while after a brake and go
+(``follow.close_leash``), and the bridge's joint targets a moment ahead of the IK goal
+(``joint_smoother.LOOKAHEAD_S``), with which the late start does not happen at all.
 """
 
 import dataclasses
@@ -17,6 +19,7 @@ import math
 
 from test_agent_loop import _loop
 
+from bridges.motion import joint_smoother
 from bridges.motion.bridge import BridgeConfig, BridgeCore
 from bridges.motion.drivers.sim_panda import SimPanda
 from bridges.motion.limits import MotionLimits
@@ -67,9 +70,11 @@ def _carry(follow, seconds: float = 4.0):
     return None, core.counters["workspace_brakes"], stops
 
 
-def test_after_a_brake_and_go_the_model_keeps_close_to_the_arm_and_the_carry_ends():
+def test_after_a_brake_and_go_the_model_keeps_close_to_the_arm_and_the_carry_ends(monkeypatch):
     follow = P.agent.follow
     assert 0.0 < follow.close_leash < follow.leash and follow.close_s > 0.0
+    # The bridge's joint targets at the IK goal itself, as they were before the look-ahead.
+    monkeypatch.setattr(joint_smoother, "LOOKAHEAD_S", 0.0)
     # Control: the same node without the close leash brakes and goes for the whole time.
     t_off, brakes_off, _ = _carry(dataclasses.replace(follow, close_leash=0.0))
     assert t_off is None and brakes_off >= 5, (t_off, brakes_off)
@@ -78,3 +83,13 @@ def test_after_a_brake_and_go_the_model_keeps_close_to_the_arm_and_the_carry_end
     t_on, brakes_on, stops_on = _carry(follow)
     assert t_on is not None and t_on < 2.5, (t_on, brakes_on)
     assert 2 <= brakes_on <= 3 and stops_on <= 3, (stops_on, brakes_on)
+
+
+def test_with_joint_targets_ahead_of_the_goal_the_carry_sets_off_without_a_brake():
+    assert joint_smoother.LOOKAHEAD_S > 0.0
+    follow = P.agent.follow
+    # Without the close leash, which then has nothing to do: no brake, and the disc is
+    # placed sooner than the close leash alone manages (1.4 s measured).
+    t, brakes, stops = _carry(dataclasses.replace(follow, close_leash=0.0))
+    assert t is not None and t < 1.2 and brakes == 0 and stops == 0, (t, brakes, stops)
+    assert _carry(follow) == (t, brakes, stops)

@@ -62,6 +62,19 @@ two configurations far apart bows off the Cartesian line (measured: several cent
 into the table on long moves).
 """
 
+LOOKAHEAD_S = 0.03
+"""A joint moving the way of its goal aims this far ahead of it (s, times its target velocity).
+
+A time-synchronised ruckig profile ends every joint at its target at once, so a joint that
+has nearly reached a goal that moves on waits for the slowest one: traced in the whole
+loop, the UR5e's shoulder and elbow stood still while the pan caught up, then the pan
+stalled in turn, the tool going at 0.1 m/s while the model went at 0.7.  A target a
+moment ahead along the goal's motion keeps each joint going (the setpoint is also up to
+an agent period, 8 ms, old when it is used).  A joint turning back aims at the goal
+itself: a target ahead of it would carry the turn wide, off the table's plane.  Measured
+in docs/fidelity.md (the one-process harness and the whole loop).
+"""
+
 PATH_MEMORY = 256
 """Setpoints remembered as waypoints (about 2 s at the agent's 120 Hz); beyond that the oldest are dropped."""
 
@@ -360,15 +373,24 @@ class JointSmoother:
         for w, vm in zip(qdg, vmax):
             if abs(w) > vm:
                 k = min(k, vm / abs(w))
-        qd_t = []
+        qd_t, ahead = [], []
         for i, w in enumerate(qdg):
             w *= k
+            a_i, j_i = jl.max_acceleration[i], jl.max_jerk[i]
             room = (self._hi[i] - qg[i]) if w > 0.0 else (qg[i] - self._lo[i])
-            u = stoppable_speed(room, jl.max_acceleration[i], jl.max_jerk[i])
+            u = stoppable_speed(room, a_i, j_i)
             if w != 0.0:
                 u = min(u, self._reachable_speed(i, qg[i], w))
-            qd_t.append(math.copysign(min(abs(w), u, vmax[i]), w))
-        target = (qg, tuple(qd_t))
+            w = math.copysign(min(abs(w), u, vmax[i]), w)
+            qd_t.append(w)
+            # Aim where the goal will be a moment ahead (``LOOKAHEAD_S``) if the joint is
+            # already moving its way (one turning back aims at the goal itself), and never
+            # so far that the joint could not stop before its limit from there.
+            lead = 0.0
+            if w * self._qd[i] > 0.0:
+                lead = min(abs(w) * LOOKAHEAD_S, max(0.0, room - stop_from_speed(abs(w), a_i, j_i)[1]))
+            ahead.append(qg[i] + math.copysign(lead, w))
+        target = (tuple(ahead), tuple(qd_t))
         key = ("track", s)
         replan = self._config != key
         inp = self._inp

@@ -3,11 +3,14 @@
 Given the path an arm's tool point took (m, table frame), ``path_time`` maps it through the
 driver's IK to a joint path and finds the time-optimal way along it within the arm's
 normal joint velocity and acceleration limits (``JointLimits.max_velocity``,
-``max_acceleration``), from rest to rest: TOPP-RA, the reachability-analysis form of
-time-optimal path parameterisation (the ``toppra`` package).  Jerk is not limited, so
-no trajectory the bridge commands (ruckig, jerk-limited, within the same limits) drives
-that path faster: the figure is a lower bound, and measured minus bound is what the
-loop's tracking costs on top of the arm's own physics.
+``max_acceleration``), leaving and arriving at the speeds the recorded motion had there:
+TOPP-RA, the reachability-analysis form of time-optimal path parameterisation (the
+``toppra`` package).  Jerk is not limited, so no trajectory the bridge commands (ruckig,
+jerk-limited, within the same limits) drives that joint path faster: the figure is a
+lower bound, and measured minus bound is what the loop's tracking costs on top of the
+arm's own physics.  For an arm with more joints than the tool-down task needs (the
+Panda's seven), the IK's resolution of the redundancy picks the joint path, which the
+bridge's joint command need not follow exactly: there the bound is the IK path's.
 
 ``movement_bounds`` applies it to a run's trial records: every stretch in which the
 agent's hand moved the task on (its reach for the disc, its carry to the target or to a
@@ -79,10 +82,17 @@ def joint_path(arm: JointDriver, points: np.ndarray, near_q: Sequence[float] | N
     return np.asarray(out, dtype=float)
 
 
-def fastest_time(q: np.ndarray, max_velocity: Sequence[float], max_acceleration: Sequence[float]) -> float:
-    """The least time (s) to drive the joint path ``q`` (N x dof, rad) from rest to rest
-    within the per-joint velocity (rad/s) and acceleration (rad/s^2) limits; 0 for a path
-    that does not move, NaN when TOPP-RA finds none."""
+def fastest_time(
+    q: np.ndarray,
+    max_velocity: Sequence[float],
+    max_acceleration: Sequence[float],
+    speeds: tuple[float, float] = (0.0, 0.0),
+) -> float:
+    """The least time (s) to drive the joint path ``q`` (N x dof, rad) within the per-joint
+    velocity (rad/s) and acceleration (rad/s^2) limits, leaving its start and arriving at
+    its end at ``speeds`` along it (rad/s of joint-space arc length; at rest by default).
+    Speeds the limits cannot take there are lowered until they can.  0 for a path that
+    does not move, NaN when TOPP-RA finds no parameterisation at all."""
     q = np.asarray(q, dtype=float)
     s = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))))
     keep = np.concatenate(([True], np.diff(s) > 1e-9))
@@ -100,6 +110,12 @@ def fastest_time(q: np.ndarray, max_velocity: Sequence[float], max_acceleration:
     ]
     grid = np.linspace(0.0, s[-1], max(100, math.ceil(s[-1] / GRID_M) + 1))
     algo = toppra.algorithm.TOPPRA(constraints, path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
+    sd0, sd1 = speeds
+    for _ in range(8):
+        traj = algo.compute_trajectory(sd0, sd1)
+        if traj is not None:
+            return float(traj.duration)
+        sd0, sd1 = 0.5 * sd0, 0.5 * sd1
     traj = algo.compute_trajectory(0.0, 0.0)
     return math.nan if traj is None else float(traj.duration)
 
@@ -109,17 +125,43 @@ def path_time(
     points: Sequence[Sequence[float]],
     near_q: Sequence[float] | None = None,
     step_m: float = STEP_M,
+    speeds: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[float, tuple[float, ...]]:
     """The least time (s) ``arm`` needs to drive its tool point along ``points`` (m, table
-    frame) from rest to rest, within its normal joint limits (jerk unlimited), and the
-    joints (rad) at the path's end.  The joint path starts continuous with ``near_q``
-    (default: the arm's measured joints); NaN when the IK jumps (``JUMP_RAD``)."""
-    q = joint_path(arm, resample(points, step_m), near_q)
+    frame) within its normal joint limits (jerk unlimited), leaving and arriving at the
+    tool speeds ``speeds`` (m/s; at rest by default), and the joints (rad) at the path's
+    end.  The joint path starts continuous with ``near_q`` (default: the arm's measured
+    joints); NaN when the IK jumps (``JUMP_RAD``)."""
+    p = resample(points, step_m)
+    q = joint_path(arm, p, near_q)
     end = tuple(float(x) for x in q[-1])
     if len(q) > 1 and float(np.abs(np.diff(q, axis=0)).max()) > JUMP_RAD:
         return math.nan, end
+    sd = (0.0, 0.0)
+    if len(q) > 1:  # tool speed to joint-path speed over the first and the last step
+
+        def rate(i: int, j: int) -> float:
+            return float(np.linalg.norm(q[i] - q[j]) / max(float(np.linalg.norm(p[i] - p[j])), 1e-12))
+
+        sd = (speeds[0] * rate(1, 0), speeds[1] * rate(-1, -2))
     jl = arm.joint_limits
-    return fastest_time(q, jl.max_velocity, jl.max_acceleration), end
+    return fastest_time(q, jl.max_velocity, jl.max_acceleration, sd), end
+
+
+def end_speeds(samples: Sequence[Sequence[float]], span_s: float = 0.02) -> tuple[float, float]:
+    """A timed path's speed (m/s) over its first and its last ``span_s`` seconds:
+    ``samples`` are (t s, x, y, z m) in time order."""
+    if len(samples) < 2:
+        return 0.0, 0.0
+
+    def speed(a: Sequence[float], b: Sequence[float]) -> float:
+        dt = abs(b[0] - a[0])
+        return math.dist(a[1:4], b[1:4]) / dt if dt > 0.0 else 0.0
+
+    t0, t1 = samples[0][0], samples[-1][0]
+    first = next((x for x in samples if x[0] - t0 >= span_s), samples[-1])
+    last = next((x for x in reversed(samples) if t1 - x[0] >= span_s), samples[0])
+    return speed(samples[0], first), speed(last, samples[-1])
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,8 +202,8 @@ def movements(rec: TrialRecord, actor: str) -> list[Movement]:
     return out
 
 
-def _path(rec: TrialRecord, actor: str, m: Movement) -> list[tuple[float, float, float]]:
-    return [(x, y, z) for t, x, y, z in rec.paths.get(actor, []) if m.t0 <= t <= m.t1]
+def _samples(rec: TrialRecord, actor: str, m: Movement) -> list[tuple[float, float, float, float]]:
+    return [tuple(x) for x in rec.paths.get(actor, []) if m.t0 <= x[0] <= m.t1]  # type: ignore[misc]
 
 
 def movement_bounds(
@@ -190,10 +232,11 @@ def movement_bounds(
         plain = rec.first_picker == actor and not rec.passes
         near = None  # each movement's joint path goes on from the one before
         for m in movements(rec, actor) if arm is not None else []:
-            pts = _path(rec, actor, m)
+            samples = _samples(rec, actor, m)
             b = math.nan
-            if len(pts) >= 2:
-                b, near = path_time(arm, pts, near)
+            if len(samples) >= 2:
+                pts = [x[1:4] for x in samples]
+                b, near = path_time(arm, pts, near, speeds=end_speeds(samples))
             if math.isnan(b):
                 unbounded += 1
                 continue

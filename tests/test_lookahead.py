@@ -1,0 +1,35 @@
+"""Joint targets a moment ahead of the IK goal (``joint_smoother.LOOKAHEAD_S``).
+
+PAPAc reaches from its resting point for the disc and carries it to a target, through
+the agent node's period (``AgentLoop``), the real ``BridgeCore`` and both simulated arms
+(MuJoCo, ruckig over the joints), in one process (``bench.reach_and_carry``).  Without
+the look-ahead, a joint that has nearly reached a goal that moves on waits for the
+slowest joint (ruckig's time synchronisation), and the arm stalls on the way.
+"""
+
+import pytest
+
+from bridges.motion import joint_smoother
+from bridges.motion.bench import reach_and_carry
+from bridges.motion.drivers.sim_arm import SimArm
+from bridges.motion.drivers.sim_panda import SimPanda
+
+
+@pytest.mark.parametrize(
+    "arm_cls, disc_y, target, gain",
+    [
+        # Measured: reach 1.82 -> 1.51 s, carry 2.06 -> 2.06 s (UR5e); 1.87 -> 1.81 s and
+        # 2.77 -> 2.69 s (Panda, whose joint 1 is at its speed limit much of the way).
+        (SimArm, 0.418, 2, 0.2),
+        (SimPanda, 0.5573, 4, 0.04),
+    ],
+)
+def test_joint_targets_ahead_of_the_goal_keep_the_arm_going(monkeypatch, arm_cls, disc_y, target, gain):
+    ahead = reach_and_carry(arm_cls, disc_y, target)
+    monkeypatch.setattr(joint_smoother, "LOOKAHEAD_S", 0.0)
+    at_goal = reach_and_carry(arm_cls, disc_y, target)
+    assert None not in ahead and None not in at_goal, (ahead, at_goal)
+    assert ahead[0] < at_goal[0] - gain, (ahead, at_goal)
+    assert ahead[1] < at_goal[1] + 0.02, (ahead, at_goal)
+    # And no nearer the table's plane's wrong side, nor more braked by the workspace guard.
+    assert ahead[2] <= at_goal[2] and ahead[3] > -0.015, (ahead, at_goal)
