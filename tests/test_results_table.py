@@ -104,3 +104,12 @@ def test_progress_lines_every_n_trials_every_30_s_and_at_the_end():
     p.tick(3)  # slow trials: a line after 30 s even without 10 more trials
     p.tick(3)
     assert out.getvalue().splitlines() == ["papac sim: 3 of 100 trials, 31 s elapsed"]
+
+
+def test_the_arms_bound_gets_a_line_when_the_run_has_one():
+    plain = results_table(_summary())
+    assert "the arm's bound" not in plain
+    assert "the arm's bound" not in results_table(_summary(trial_time_bound_mean_s=math.nan))
+    table = results_table(_summary(trial_time_mean_s=4.06, trial_time_bound_mean_s=3.372))
+    line = _row(table, "the arm's bound")
+    assert "3.37 s" in line and "this run 4.06 s" in line and len(line) <= 100
