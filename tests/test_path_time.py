@@ -1,6 +1,8 @@
 """The arm's time-optimal bound on a tool path (bridges/motion/path_time.py)."""
 
+import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -149,3 +151,30 @@ def test_the_run_figures_put_each_movement_at_its_bound():
     none = pt.movement_bounds([rec, other], {"B": arm})
     assert none["movements_bounded"] == 0 and none["trial_time_bound_mean_s"] == pytest.approx((t_end + 3.0) / 2)
     assert math.isnan(none["agent_reach_bound_s"])
+
+
+def test_the_command_names_a_folder_it_cannot_bound(tmp_path, capsys):
+    with pytest.raises(SystemExit, match="no trials.jsonl"):
+        pt.main([str(tmp_path)])
+    (tmp_path / "trials.jsonl").write_text("")
+    (tmp_path / "bridge-stats.json").write_text(json.dumps({"driver": "avatar", "driver_options": {}}))
+    with pytest.raises(SystemExit, match="'avatar' is not a joint-space arm"):
+        pt.main([str(tmp_path)])
+    # A run without a bridge's stats is taken for the simulated arm, and one without
+    # trials has no figures (null), not an error.
+    (tmp_path / "bridge-stats.json").unlink()
+    pt.main([str(tmp_path), "--arm", "panda"])
+    out = json.loads(capsys.readouterr().out)
+    assert out["movements_bounded"] == 0 and out["trial_time_bound_mean_s"] is None
+
+
+def test_a_driver_the_watch_cannot_build_costs_the_bound_not_the_summary(tmp_path):
+    from bridges.motion.checker import StreamChecker
+    from bridges.motion.watch import bridge_summary
+
+    stats = {"counters": {"protective_stops": 0}, "tracking_error_p99_m": 1e-4, "driver": "sim-arm"}
+    (tmp_path / "bridge-stats.json").write_text(json.dumps({**stats, "driver_options": {"arm": "x"}}))
+    checker = StreamChecker(0.001, (1.0,) * 3, (10.0,) * 3, (100.0,) * 3, 0.1)
+    out = bridge_summary(tmp_path, SimpleNamespace(checker=checker, agent="papac"))
+    assert out["protective_stops"] == 0 and out["tracking_error_p99_m"] == 1e-4
+    assert "arm" in out["movement_bound_error"] and "trial_time_bound_mean_s" not in out

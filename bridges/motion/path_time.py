@@ -296,6 +296,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--arm", default=None, help="the sim-arm driver's arm, for a run whose bridge stats do not name it")
     p.add_argument("--actor", default="papac", help="whose movements (default: papac)")
     args = p.parse_args(argv)
+    if not (args.run / "trials.jsonl").is_file():
+        raise SystemExit(f"error: {args.run}: no trials.jsonl (expected a run folder, papac demo --out)")
     stats_path = args.run / "bridge-stats.json"
     stats = json.loads(stats_path.read_text()) if stats_path.exists() else {}
     if "driver" not in stats or args.arm is not None:

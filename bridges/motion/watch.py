@@ -117,7 +117,12 @@ def bridge_summary(run_dir: Path, watch: CommandWatch) -> dict[str, object]:
     out["bridge_loop"] = {
         k: stats.get(k) for k in ("period_p50_ms", "period_p99_ms", "period_max_ms", "jitter_p99_ms", "missed_share")
     }
-    arms = run_arms(run_dir, stats)
-    if arms:
-        out.update(movement_bounds(read_trials(run_dir / "trials.jsonl"), arms, watch.agent))
+    # The arm's bound is a figure about the run, not part of it: a driver that cannot be
+    # built again here (or records it cannot bound) cost the figure, not the summary.
+    try:
+        arms = run_arms(run_dir, stats)
+        if arms:
+            out.update(movement_bounds(read_trials(run_dir / "trials.jsonl"), arms, watch.agent))
+    except Exception as e:  # noqa: BLE001
+        out["movement_bound_error"] = f"{type(e).__name__}: {e}"
     return out
