@@ -11,11 +11,13 @@ ends, however it ends.
 from __future__ import annotations
 
 import json
+import random
 import signal
 import socket
 import subprocess
 import sys
 import time
+from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,9 +50,39 @@ def death_report(prog: str, name: str, rc: int, log_path: Path) -> str:
     return f"{head}; its last lines:\n{shown}"
 
 
-def free_port() -> int:
-    """A TCP port on loopback nobody listens on now."""
-    with socket.socket() as s:
+_GIVEN: deque[int] = deque(maxlen=64)  # handed out lately: not handed out again meanwhile
+
+
+def _ephemeral_floor() -> int:
+    """The lowest port of the kernel's ephemeral range (Linux's ip_local_port_range; 32768
+    where it cannot be read)."""
+    try:
+        return int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768
+
+
+def free_port(kind: int = socket.SOCK_STREAM) -> int:
+    """A loopback port (TCP, or UDP with ``socket.SOCK_DGRAM``) nobody uses now.
+
+    It is drawn below the kernel's ephemeral range: a port the kernel picked (bind to
+    port 0) would be free again once this returns, and the next socket bound to port 0 or
+    connecting, another node starting meanwhile, could be given it before the node it is
+    meant for binds it ("address already in use")."""
+    floor = _ephemeral_floor()
+    rng = random.SystemRandom()
+    for _ in range(200):
+        port = rng.randrange(max(1024, floor - 12000), floor)
+        if port in _GIVEN:
+            continue
+        with socket.socket(socket.AF_INET, kind) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        _GIVEN.append(port)
+        return port
+    with socket.socket(socket.AF_INET, kind) as s:  # none free down there: the kernel's pick
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 

@@ -28,6 +28,7 @@ from typing import Any
 
 import msgpack
 
+from papac_net.supervisor import free_port
 from papac_net.task import journal
 from papac_net.wire.codec import encode
 
@@ -39,15 +40,11 @@ TRACEBACK = "Traceback (most recent call last):"
 
 
 def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_port()
 
 
 def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_port(socket.SOCK_DGRAM)
 
 
 def endpoint(port: int) -> str:

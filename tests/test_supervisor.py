@@ -82,3 +82,21 @@ def test_sigterm_or_sighup_to_the_supervisor_stops_the_run_and_handlers_are_put_
     assert out.interrupted and out.failed is None
     assert all(ch.poll() is not None for ch in kids)
     assert [signal.getsignal(s) for s in handled] == before
+
+
+def test_free_ports_lie_below_the_kernels_ephemeral_range_and_are_free():
+    import socket
+
+    from papac_net.supervisor import _ephemeral_floor, free_port
+
+    floor = _ephemeral_floor()
+    ports = [free_port() for _ in range(20)] + [free_port(socket.SOCK_DGRAM) for _ in range(5)]
+    # Below the range the kernel picks from for a socket bound to port 0, so another
+    # node starting meanwhile is never given one; and not handed out twice.
+    assert all(1024 <= p < floor for p in ports) and len(set(ports)) == len(ports)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", ports[0]))  # free: the node it is for can bind it
+        s.listen()
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            assert probe.getsockname()[1] >= floor

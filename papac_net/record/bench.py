@@ -15,7 +15,6 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -23,6 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from papac_net.supervisor import free_port
 from papac_net.wire import contract as c
 
 TABLE = "bench"
@@ -111,18 +111,12 @@ def publish(endpoint: str, scale: float, seconds: float) -> None:
     s.close()
 
 
-def _free_port() -> int:
-    with socket.socket() as sk:
-        sk.bind(("127.0.0.1", 0))
-        return sk.getsockname()[1]
-
-
 def bench_record(seconds: float = 10.0, scales: tuple[float, ...] = (1.0, 2.0, 4.0)) -> dict[str, Any]:
     """Record the mix at each scale; the figures per scale (see the module docstring)."""
     out: dict[str, Any] = {"bench": "record", "seconds": seconds, "mix_hz": sum(m[3] for m in MIX), "runs": []}
     for scale in scales:
         with tempfile.TemporaryDirectory() as tmp:
-            ep = f"tcp/127.0.0.1:{_free_port()}"
+            ep = f"tcp/127.0.0.1:{free_port()}"
             mcap = Path(tmp) / "bench.mcap"
             rec = subprocess.Popen(
                 [sys.executable, "-m", "papac_net.cli", "record", "--table", TABLE, "--listen", ep, "--out", str(mcap)],
