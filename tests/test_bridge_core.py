@@ -628,6 +628,26 @@ def test_landing_on_the_table_is_smooth_and_never_below_it():
     assert all(c.mode is Mode.TRACKING for c in h.commands)
 
 
+def test_a_setpoint_on_the_table_to_rounding_is_taken_and_put_on_it():
+    """A tool point read back from forward kinematics lies on the plane to rounding only
+    (z = -3.9e-16 m measured on the Panda-like arm at rest): an agent re-anchored to it is
+    followed from the first period, not held by the watchdog, and never sent below."""
+    h = Harness(_core(start=(0.0, 0.4, 0.0)))
+    assert h.setpoint((0.0, 0.4, -3.9e-16)) and h.setpoint((0.01, 0.4, -5e-7))
+    for _ in range(400):
+        if h.k % 8 == 0:
+            assert h.setpoint((0.01 + 2e-4 * h.k, 0.4, -5e-7))
+        h.step()
+    assert h.commands[0].mode is Mode.TRACKING, h.commands[0]
+    assert h.core.counters["rejected_workspace"] == 0
+    assert min(c.p[2] for c in h.commands) >= 0.0
+    assert h.commands[-1].p[0] > 0.05
+    # Beyond rounding it is outside, as before: refused and counted.
+    assert not h.setpoint((0.09, 0.4, -2e-6))
+    assert h.core.counters["rejected_workspace"] == 1
+    h.checker.check()
+
+
 def test_a_hand_starting_outside_the_workspace_comes_in():
     h = Harness(_core(start=(0.0, 0.4, 0.45)))  # above the box: e.g. the arm's home pose
     for _ in range(1000):

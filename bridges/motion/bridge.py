@@ -53,7 +53,9 @@ from papac_net.config import check_params, param
 # forever, so it is treated as unusable instead.
 CLOCK_SLACK_S = 0.005
 
-# Stop-point test of the workspace guard: rounding slack (m) on a state at rest.
+# The workspace guard's rounding slack (m): on a stop point of a state at rest, and on a
+# setpoint (a tool point read back from forward kinematics lies on the table's plane only
+# to rounding, z = -4e-16 m, and an agent that re-anchors to it must not be refused).
 _WALL_EPS = 1e-6
 
 
@@ -377,8 +379,9 @@ class BridgeCore:
         """Offer an agent setpoint: position ``p`` (m) and velocity ``v`` (m/s), arrived at ``now`` (s).
 
         Accepted (True) when ``p`` and ``v`` are three finite numbers each, ``p`` lies in
-        the workspace box, and ``p`` is not a jump: on no axis farther from the last
-        accepted setpoint than max_velocity * (now - its arrival) + jump_slack_m.  A jump
+        the workspace box (to 1 um of rounding, then put on the wall), and ``p`` is not a
+        jump: on no axis farther from the last accepted setpoint than
+        max_velocity * (now - its arrival) + jump_slack_m.  A jump
         is refused unless the jumps so far form a stream that has stayed self-consistent
         (each within the same bound of its predecessor) for rebase_after_s: then the
         bridge re-bases on it.  Refusals return False, change nothing the hand follows,
@@ -466,9 +469,11 @@ class BridgeCore:
             return self._reject("rejected_malformed")
         if not (is_finite3(p3) and is_finite3(v3) and math.isfinite(t)):
             return self._reject("rejected_non_finite")
-        lo, hi = self._lo, self._hi
-        if not (lo[0] <= p3[0] <= hi[0] and lo[1] <= p3[1] <= hi[1] and lo[2] <= p3[2] <= hi[2]):
+        lo, hi, eps = self._lo, self._hi, _WALL_EPS
+        if not all(lo[i] - eps <= p3[i] <= hi[i] + eps for i in range(3)):
             return self._reject("rejected_workspace")
+        # Within rounding of a wall is on it: the hand is never sent past one.
+        p3 = (min(max(p3[0], lo[0]), hi[0]), min(max(p3[1], lo[1]), hi[1]), min(max(p3[2], lo[2]), hi[2]))
         if self._sp_p is not None and self._jump(self._sp_p, self._sp_t, p3, t) and not self._near_hand(p3):
             cand = self._cand
             if cand is not None and not self._jump(cand[1], cand[2], p3, t):
