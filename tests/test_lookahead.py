@@ -29,7 +29,7 @@ def test_joint_targets_ahead_of_the_goal_keep_the_arm_going(monkeypatch, arm_cls
     monkeypatch.setattr(joint_smoother, "LOOKAHEAD_S", 0.0)
     at_goal = reach_and_carry(arm_cls, disc_y, target)
     assert None not in ahead and None not in at_goal, (ahead, at_goal)
-    assert ahead[0] < at_goal[0] - gain, (ahead, at_goal)
-    assert ahead[1] < at_goal[1] + 0.02, (ahead, at_goal)
+    assert ahead.reach_s < at_goal.reach_s - gain, (ahead, at_goal)
+    assert ahead.carry_s < at_goal.carry_s + 0.02, (ahead, at_goal)
     # And no nearer the table's plane's wrong side, nor more braked by the workspace guard.
-    assert ahead[2] <= at_goal[2] and ahead[3] > -0.015, (ahead, at_goal)
+    assert ahead.brakes <= at_goal.brakes and ahead.lowest_z_m > -0.015, (ahead, at_goal)

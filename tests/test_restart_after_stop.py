@@ -1,9 +1,9 @@
 """PAPAc setting off again after the motion bridge stopped its arm (the close leash).
 
 The agent node's period (``AgentLoop``) drives the real ``BridgeCore`` and the simulated
-Panda-like arm (MuJoCo physics, ruckig over the joints) in one process, with no network:
-each agent period the loop reads the arm's measured hand and the bridge's mode, the
-bridge takes the setpoint and runs its 1 kHz periods.  The scene is one seen in the whole
+Panda-like arm (MuJoCo physics, ruckig over the joints) in one process, with no network
+(``bench.reach_and_carry``): each agent period the loop reads the arm's measured hand and
+the bridge's mode, the bridge takes the setpoint and runs its 1 kHz periods.  The scene is one seen in the whole
 loop: PAPAc carries a disc from near its edge of the table towards the nearest target,
 a move the arm makes mostly with its shoulder and elbow.  Starting from rest, the joint
 targets of a model that runs ahead of the arm are reached only late (ruckig's
@@ -15,59 +15,24 @@ Two answers, each enough alone: the node's close leash for a while after a brake
 """
 
 import dataclasses
-import math
-
-from test_agent_loop import _loop
 
 from bridges.motion import joint_smoother
-from bridges.motion.bridge import BridgeConfig, BridgeCore
+from bridges.motion.bench import reach_and_carry
 from bridges.motion.drivers.sim_panda import SimPanda
-from bridges.motion.limits import MotionLimits
-from bridges.motion.separation import SeparationConfig
-from papac_net.model import HandAgent, ModelParams
+from papac_net.model import ModelParams
 
 P = ModelParams()
-START = (0.42, 0.197, 0.0)  # m, table frame: where the arm stands holding the disc
-TARGET = (0.6, 0.0836)  # the nearest target (layout.toml)
-AGENT_PERIOD_S = 0.008  # 125 Hz, close to the agent's 120 Hz and a whole number of bridge periods
-BRIDGE_PERIOD_S = 0.001
+HOLDING_AT = (0.42, 0.197)  # m, table frame: where the arm stands holding the disc
+NEAREST_TARGET = 0  # (0.6, 0.0836), layout.toml
 
 
 def _carry(follow, seconds: float = 4.0):
-    """(time the arm's hand is within 3 cm of the target s or None, workspace brakes, bridge stops seen)."""
-    arm = SimPanda("A", start=START)
-    arm.start()
-    core = BridgeCore(MotionLimits(), SeparationConfig(), BridgeConfig(require_human=False), arm.actual(), arm=arm)
-    loop, inp, sp = _loop(agent=HandAgent(dataclasses.replace(P.agent, follow=follow), dt=P.dt))
-    v = inp.view  # alone at the table (no co-actor present), holding the disc
-    v.hands, v.trial, v.phase = {"papac": START}, 0, "held"
-    v.holder, v.disc_x, v.disc_y = "papac", START[0], START[1]
-    v.target_x, v.target_y = TARGET
-    inp.keep_out = arm.keep_out
-    t = loop.model_t
-    mode, held, stops, prev = "tracking", False, 0, arm.actual()
-    per_tick = round(AGENT_PERIOD_S / BRIDGE_PERIOD_S)
-    for k in range(int(seconds / AGENT_PERIOD_S)):
-        hand = arm.actual()
-        speed = math.hypot(hand[0] - prev[0], hand[1] - prev[1]) / AGENT_PERIOD_S if k else 0.0
-        prev = hand
-        with inp.lock:
-            inp.actual, inp.actual_arrival = (hand[0], hand[1], hand[2], speed), t
-            inp.bridge_mode, inp.bridge_held, inp.bridge_arrival = mode, held, t
-            inp.wall_brakes = core.counters["workspace_brakes"]
-        loop.tick(t)
-        s = sp.sent[-1]
-        core.offer_setpoint(t, s["p"], s["vel"])
-        was_stopped = mode != "tracking" and mode != "slowed"
-        for n in range(per_tick):
-            cmd = core.step(t + n * BRIDGE_PERIOD_S, arm.actual())
-            arm.command_joints(*cmd.joints)
-        mode, held = str(cmd.mode), cmd.held
-        stops += (mode != "tracking" and mode != "slowed") and not was_stopped
-        if math.hypot(hand[0] - TARGET[0], hand[1] - TARGET[1]) < 0.03:
-            return k * AGENT_PERIOD_S, core.counters["workspace_brakes"], stops
-        t += AGENT_PERIOD_S
-    return None, core.counters["workspace_brakes"], stops
+    """(carry s or None, workspace brakes, bridge stops seen) with the node's ``follow`` parameters."""
+    run = reach_and_carry(
+        SimPanda, 0.0, NEAREST_TARGET, seconds=seconds, holding_at=HOLDING_AT,
+        agent=dataclasses.replace(P.agent, follow=follow),
+    )  # fmt: skip
+    return run.carry_s, run.brakes, run.stops
 
 
 def test_after_a_brake_and_go_the_model_keeps_close_to_the_arm_and_the_carry_ends(monkeypatch):

@@ -22,7 +22,7 @@ import platform
 import sys
 import time
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -351,16 +351,38 @@ PACE_SCENES = (
 discs and targets across their ranges, rests at the resting region's corners."""
 
 
+class AloneRun(NamedTuple):
+    """One run of :func:`reach_and_carry`: PAPAc's reach and carry (s, None for a phase not
+    ended; the reach is 0 when it started holding the disc), the workspace guard's brakes,
+    the lowest commanded tool z (m), and the stops seen (agent periods that found the
+    bridge stopped after one that did not)."""
+
+    reach_s: float | None
+    carry_s: float | None
+    brakes: int
+    lowest_z_m: float
+    stops: int
+
+
 def reach_and_carry(
-    arm_cls: Any, disc_y: float, target: int, rest: tuple[float, float] | None = None, seconds: float = 8.0
-) -> tuple[float | None, float | None, int, float]:
+    arm_cls: Any,
+    disc_y: float,
+    target: int,
+    rest: tuple[float, float] | None = None,
+    seconds: float = 8.0,
+    *,
+    holding_at: tuple[float, float] | None = None,
+    agent: Any = None,
+) -> AloneRun:
     """PAPAc alone at the table, on side A: from its rest to the disc, then to ``target``.
 
     The agent node's period (``AgentLoop``, 125 Hz) drives the bridge core and the
     simulated arm (1 kHz) in one process, no network; the task's part is played here
     (the pick when the hand is within the contact radius and height of the disc, the end
-    within the target's radius).  Returns (reach s, carry s or None for a phase not
-    ended, workspace brakes, lowest commanded z m)."""
+    within the target's radius).  ``rest``: where the hand starts (x, y m; default the
+    resting region's centre); ``holding_at``: start there holding the disc instead
+    (``disc_y`` is then unused); ``agent``: the ``AgentParams`` (default the model's).
+    """
     import logging
     from types import SimpleNamespace
 
@@ -377,19 +399,24 @@ def reach_and_carry(
 
     layout = load_task_config().layout
     agent_period, bridge_period = 0.008, 0.001
-    start = (*(rest or layout.side("A").rest_centre), 0.0)
+    start = (*(holding_at or rest or layout.side("A").rest_centre), 0.0)
     arm = arm_cls("A", start=start)
     arm.start()
     core = BridgeCore(MotionLimits(), SeparationConfig(), BridgeConfig(require_human=False), arm.actual(), arm=arm)
     inp, sp, params = Inputs(), Outbox(), ModelParams()
     node = SimpleNamespace(log=logging.getLogger("pace"), inbox=SimpleNamespace(rejected_counts=dict))
-    loop = AgentLoop("papac", HandAgent(params.agent, dt=params.dt), inp, layout, node, 0.25, sp, Outbox(), None, True)
+    model = HandAgent(params.agent if agent is None else agent, dt=params.dt)
+    loop = AgentLoop("papac", model, inp, layout, node, 0.25, sp, Outbox(), None, True)
     v = inp.view
     tx, ty = layout.target_x, layout.target_y[target]
     v.sides, v.hands, v.trial, v.phase, v.holder = {"papac": "A", "human": "B"}, {"papac": start}, 0, "free", None
     v.disc_x, v.disc_y, v.target_x, v.target_y = layout.disc_x, disc_y, tx, ty
+    t_pick: float | None = None
+    if holding_at is not None:
+        t_pick, v.phase, v.holder, v.disc_x, v.disc_y = 0.0, "held", "papac", start[0], start[1]
     inp.keep_out = arm.keep_out
-    t, mode, held, prev, t_pick, low = loop.model_t, "tracking", False, start, None, 0.0
+    t, mode, held, prev, low, stops = loop.model_t, "tracking", False, start, 0.0, 0
+    moving = ("tracking", "slowed")
     for k in range(int(seconds / agent_period)):
         hand = arm.actual()
         on_table = hand[2] < layout.contact_height
@@ -406,16 +433,17 @@ def reach_and_carry(
                 v.disc_x, v.disc_y = hand[0], hand[1]
         prev = hand
         if t_pick is not None and on_table and math.hypot(hand[0] - tx, hand[1] - ty) < layout.target_radius:
-            return t_pick, k * agent_period - t_pick, core.counters["workspace_brakes"], low
+            return AloneRun(t_pick, k * agent_period - t_pick, core.counters["workspace_brakes"], low, stops)
         loop.tick(t)
         core.offer_setpoint(t, sp.last["p"], sp.last["vel"])
         for n in range(round(agent_period / bridge_period)):
             cmd = core.step(t + n * bridge_period, arm.actual())
             arm.command_joints(*cmd.joints)
             low = min(low, cmd.p[2])
+        stops += mode in moving and str(cmd.mode) not in moving
         mode, held = str(cmd.mode), cmd.held
         t += agent_period
-    return t_pick, None, core.counters["workspace_brakes"], low
+    return AloneRun(t_pick, None, core.counters["workspace_brakes"], low, stops)
 
 
 def measure_pace() -> dict[str, Any]:
@@ -432,13 +460,13 @@ def measure_pace() -> dict[str, Any]:
             for label, h in (("ahead", ahead), ("at_goal", 0.0)):
                 joint_smoother.LOOKAHEAD_S = h
                 runs = [reach_and_carry(cls, dy, ti, rest) for dy, ti, rest in PACE_SCENES]
-                done = [r for r in runs if r[0] is not None and r[1] is not None]
+                done = [r for r in runs if r.reach_s is not None and r.carry_s is not None]
                 out[f"{name}_{label}"] = {
-                    "reach_s": float(np.mean([r[0] for r in done])) if done else math.nan,
-                    "carry_s": float(np.mean([r[1] for r in done])) if done else math.nan,
+                    "reach_s": float(np.mean([r.reach_s for r in done])) if done else math.nan,
+                    "carry_s": float(np.mean([r.carry_s for r in done])) if done else math.nan,
                     "not_ended": len(runs) - len(done),
-                    "workspace_brakes": sum(r[2] for r in runs),
-                    "lowest_z_m": min(r[3] for r in runs),
+                    "workspace_brakes": sum(r.brakes for r in runs),
+                    "lowest_z_m": min(r.lowest_z_m for r in runs),
                 }
             a, b = out[f"{name}_ahead"], out[f"{name}_at_goal"]
             out[f"{name}_ratio"] = (a["reach_s"] + a["carry_s"]) / (b["reach_s"] + b["carry_s"])
