@@ -2,7 +2,7 @@
 
 PAPAc reaches from its resting point for the disc and carries it to a target, through
 the agent node's period (``AgentLoop``), the real ``BridgeCore`` and both simulated arms
-(MuJoCo, ruckig over the joints), in one process (``bench.reach_and_carry``).  Without
+(MuJoCo, ruckig over the joints), in one process (``pace.reach_and_carry``).  Without
 the look-ahead, a joint that has nearly reached a goal that moves on waits for the
 slowest joint (ruckig's time synchronisation), and the arm stalls on the way.
 """
@@ -10,9 +10,9 @@ slowest joint (ruckig's time synchronisation), and the arm stalls on the way.
 import pytest
 
 from bridges.motion import joint_smoother
-from bridges.motion.bench import reach_and_carry
 from bridges.motion.drivers.sim_arm import SimArm
 from bridges.motion.drivers.sim_panda import SimPanda
+from bridges.motion.pace import reach_and_carry
 
 
 @pytest.mark.parametrize(

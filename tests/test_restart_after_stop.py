@@ -2,7 +2,7 @@
 
 The agent node's period (``AgentLoop``) drives the real ``BridgeCore`` and the simulated
 Panda-like arm (MuJoCo physics, ruckig over the joints) in one process, with no network
-(``bench.reach_and_carry``): each agent period the loop reads the arm's measured hand and
+(``pace.reach_and_carry``): each agent period the loop reads the arm's measured hand and
 the bridge's mode, the bridge takes the setpoint and runs its 1 kHz periods.  The scene is one seen in the whole
 loop: PAPAc carries a disc from near its edge of the table towards the nearest target,
 a move the arm makes mostly with its shoulder and elbow.  Starting from rest, the joint
@@ -17,8 +17,8 @@ Two answers, each enough alone: the node's close leash for a while after a brake
 import dataclasses
 
 from bridges.motion import joint_smoother
-from bridges.motion.bench import reach_and_carry
 from bridges.motion.drivers.sim_panda import SimPanda
+from bridges.motion.pace import reach_and_carry
 from papac_net.model import ModelParams
 
 P = ModelParams()

@@ -10,8 +10,8 @@ default linear interpolation, through :func:`percentile`.
 the per-stage cost of stopping + monitor + smoother; ``sim-arm``, ``reach`` and
 ``track`` the simulated arm's figures for docs/drivers.md; ``joint`` the joint-space
 smoother's step cost with and without its wind-up cap (docs/safety.md); ``pace``
-PAPAc's reach and carry times through the agent's period, the bridge core and each
-simulated arm, with the joint targets ahead of the goal and without (docs/fidelity.md).
+PAPAc's reach and carry times alone at the table, the model's own and each simulated
+arm's (``bridges.motion.pace``, docs/fidelity.md).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import platform
 import sys
 import time
 from collections.abc import Iterable, Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
@@ -341,138 +341,10 @@ def sim_arm_tracking() -> None:
                 )
 
 
-PACE_SCENES = (
-    (0.2787, 0, None), (0.2787, 4, None), (0.3483, 2, None), (0.418, 1, None),
-    (0.418, 3, None), (0.4877, 4, None), (0.5573, 0, None), (0.5573, 2, None),
-    (0.30, 1, (0.15, 0.08)), (0.45, 3, (0.15, 0.08)), (0.52, 4, (0.15, 0.22)), (0.33, 2, (0.15, 0.22)),
-    (0.40, 0, (0.45, 0.08)), (0.50, 2, (0.45, 0.08)), (0.29, 3, (0.45, 0.22)), (0.55, 1, (0.45, 0.22)),
-)  # fmt: skip
-"""(disc y m, target index, where the hand rests on side A: x, y m, None for the centre):
-discs and targets across their ranges, rests at the resting region's corners."""
+def _print_pace() -> None:
+    from bridges.motion.pace import measure_pace
 
-
-class AloneRun(NamedTuple):
-    """One run of :func:`reach_and_carry`: PAPAc's reach and carry (s, None for a phase not
-    ended; the reach is 0 when it started holding the disc), the workspace guard's brakes,
-    the lowest commanded tool z (m), and the stops seen (agent periods that found the
-    bridge stopped after one that did not)."""
-
-    reach_s: float | None
-    carry_s: float | None
-    brakes: int
-    lowest_z_m: float
-    stops: int
-
-
-def reach_and_carry(
-    arm_cls: Any,
-    disc_y: float,
-    target: int,
-    rest: tuple[float, float] | None = None,
-    seconds: float = 8.0,
-    *,
-    holding_at: tuple[float, float] | None = None,
-    agent: Any = None,
-) -> AloneRun:
-    """PAPAc alone at the table, on side A: from its rest to the disc, then to ``target``.
-
-    The agent node's period (``AgentLoop``, 125 Hz) drives the bridge core and the
-    simulated arm (1 kHz) in one process, no network; the task's part is played here
-    (the pick when the hand is within the contact radius and height of the disc, the end
-    within the target's radius).  ``rest``: where the hand starts (x, y m; default the
-    resting region's centre); ``holding_at``: start there holding the disc instead
-    (``disc_y`` is then unused); ``agent``: the ``AgentParams`` (default the model's).
-    """
-    import logging
-    from types import SimpleNamespace
-
-    from papac_net.model import HandAgent, ModelParams
-    from papac_net.nodes.agent_node import AgentLoop, Inputs
-    from papac_net.task import load_task_config
-
-    class Outbox:
-        def __init__(self) -> None:
-            self.last: dict[str, Any] = {}
-
-        def send(self, **fields: Any) -> None:
-            self.last = fields
-
-    layout = load_task_config().layout
-    agent_period, bridge_period = 0.008, 0.001
-    start = (*(holding_at or rest or layout.side("A").rest_centre), 0.0)
-    arm = arm_cls("A", start=start)
-    arm.start()
-    core = BridgeCore(MotionLimits(), SeparationConfig(), BridgeConfig(require_human=False), arm.actual(), arm=arm)
-    inp, sp, params = Inputs(), Outbox(), ModelParams()
-    node = SimpleNamespace(log=logging.getLogger("pace"), inbox=SimpleNamespace(rejected_counts=dict))
-    model = HandAgent(params.agent if agent is None else agent, dt=params.dt)
-    loop = AgentLoop("papac", model, inp, layout, node, 0.25, sp, Outbox(), None, True)
-    v = inp.view
-    tx, ty = layout.target_x, layout.target_y[target]
-    v.sides, v.hands, v.trial, v.phase, v.holder = {"papac": "A", "human": "B"}, {"papac": start}, 0, "free", None
-    v.disc_x, v.disc_y, v.target_x, v.target_y = layout.disc_x, disc_y, tx, ty
-    t_pick: float | None = None
-    if holding_at is not None:
-        t_pick, v.phase, v.holder, v.disc_x, v.disc_y = 0.0, "held", "papac", start[0], start[1]
-    inp.keep_out = arm.keep_out
-    t, mode, held, prev, low, stops = loop.model_t, "tracking", False, start, 0.0, 0
-    moving = ("tracking", "slowed")
-    for k in range(int(seconds / agent_period)):
-        hand = arm.actual()
-        on_table = hand[2] < layout.contact_height
-        with inp.lock:
-            speed = math.hypot(hand[0] - prev[0], hand[1] - prev[1]) / agent_period
-            inp.actual, inp.actual_arrival = (hand[0], hand[1], hand[2], speed), t
-            inp.bridge_mode, inp.bridge_held, inp.bridge_arrival = mode, held, t
-            inp.wall_brakes = core.counters["workspace_brakes"]
-            v.hands = {"papac": hand}
-            near_disc = math.hypot(hand[0] - v.disc_x, hand[1] - v.disc_y) < layout.contact_radius
-            if t_pick is None and on_table and near_disc:
-                t_pick, v.phase, v.holder = k * agent_period, "held", "papac"
-            if t_pick is not None:
-                v.disc_x, v.disc_y = hand[0], hand[1]
-        prev = hand
-        if t_pick is not None and on_table and math.hypot(hand[0] - tx, hand[1] - ty) < layout.target_radius:
-            return AloneRun(t_pick, k * agent_period - t_pick, core.counters["workspace_brakes"], low, stops)
-        loop.tick(t)
-        core.offer_setpoint(t, sp.last["p"], sp.last["vel"])
-        for n in range(round(agent_period / bridge_period)):
-            cmd = core.step(t + n * bridge_period, arm.actual())
-            arm.command_joints(*cmd.joints)
-            low = min(low, cmd.p[2])
-        stops += mode in moving and str(cmd.mode) not in moving
-        mode, held = str(cmd.mode), cmd.held
-        t += agent_period
-    return AloneRun(t_pick, None, core.counters["workspace_brakes"], low, stops)
-
-
-def measure_pace() -> dict[str, Any]:
-    """Mean reach and carry (s) and workspace brakes over ``PACE_SCENES``, each arm with
-    the joint targets ahead of the goal and at it (``LOOKAHEAD_S`` 0), in this process."""
-    from bridges.motion import joint_smoother
-    from bridges.motion.drivers.sim_arm import SimArm
-    from bridges.motion.drivers.sim_panda import SimPanda
-
-    out: dict[str, Any] = {"machine": platform.machine(), "python": platform.python_version()}
-    ahead = joint_smoother.LOOKAHEAD_S
-    try:
-        for name, cls in (("ur5e", SimArm), ("panda", SimPanda)):
-            for label, h in (("ahead", ahead), ("at_goal", 0.0)):
-                joint_smoother.LOOKAHEAD_S = h
-                runs = [reach_and_carry(cls, dy, ti, rest) for dy, ti, rest in PACE_SCENES]
-                done = [r for r in runs if r.reach_s is not None and r.carry_s is not None]
-                out[f"{name}_{label}"] = {
-                    "reach_s": float(np.mean([r.reach_s for r in done])) if done else math.nan,
-                    "carry_s": float(np.mean([r.carry_s for r in done])) if done else math.nan,
-                    "not_ended": len(runs) - len(done),
-                    "workspace_brakes": sum(r.brakes for r in runs),
-                    "lowest_z_m": min(r.lowest_z_m for r in runs),
-                }
-            a, b = out[f"{name}_ahead"], out[f"{name}_at_goal"]
-            out[f"{name}_ratio"] = (a["reach_s"] + a["carry_s"]) / (b["reach_s"] + b["carry_s"])
-    finally:
-        joint_smoother.LOOKAHEAD_S = ahead
-    return out
+    print(json.dumps(measure_pace()))
 
 
 def main(argv: Sequence[str]) -> None:
@@ -485,7 +357,7 @@ def main(argv: Sequence[str]) -> None:
         "reach": sim_arm_reach,
         "track": sim_arm_tracking,
         "joint": lambda: print(json.dumps(measure_joint_smoother_cost())),
-        "pace": lambda: print(json.dumps(measure_pace())),
+        "pace": _print_pace,
     }[what]()
 
 
