@@ -143,10 +143,16 @@ def test_the_run_figures_put_each_movement_at_its_bound():
     assert f["agent_reach_bound_s"] == pytest.approx(reach, rel=0.02)
     assert f["agent_carry_bound_s"] == pytest.approx(carry, rel=0.02)
     assert 0.0 < reach < t_pick and 0.0 < carry < t_end - t_pick
-    assert f["movements_bounded"] == 2 and f["movements_unbounded"] == 0
+    assert f["movements_bounded"] == 2 and f["movements_unbounded"] == 0 and f["movements_over_bound"] == 0
     assert f["trial_time_bound_mean_s"] == pytest.approx((reach + carry + 3.0) / 2.0, rel=0.02)
     assert f["movement_time_s"] == pytest.approx(t_end)
     assert f["movement_bound_ratio_max"] == pytest.approx(max(reach / t_pick, carry / (t_end - t_pick)), rel=0.02)
+    # The same path recorded as driven at 3 m/s, faster than the arm can go:
+    # both stretches are over their bounds, and counted.
+    quick = [(t / 30.0, *p) for t, *p in path]
+    fast = trial("papac", [(t_pick / 30.0, "papac")], [], t_end=t_end / 30.0, path=quick)
+    f = pt.movement_bounds([fast], {"A": arm})
+    assert f["movements_over_bound"] == 2 and f["movement_bound_ratio_max"] > 1.0, f
     # No arm for the side PAPAc sat at: nothing bounded, the trials as measured.
     none = pt.movement_bounds([rec, other], {"B": arm})
     assert none["movements_bounded"] == 0 and none["trial_time_bound_mean_s"] == pytest.approx((t_end + 3.0) / 2)

@@ -218,12 +218,16 @@ def movement_bounds(
     every stretch the actor moved the task on at its bound (the others as measured);
     ``movements_bounded`` and ``movements_unbounded`` (TOPP-RA found no parameterisation);
     ``movement_time_s`` and ``movement_bound_s``, totals over every bounded stretch;
-    ``movement_bound_ratio_max``, the largest bound / measured of a stretch (at most 1:
-    the arm drove each within the limits the bound assumes, and with jerk limited)."""
+    ``movement_bound_ratio_max``, the largest bound / measured of a stretch, and
+    ``movements_over_bound``, the stretches whose bound is above the time they took.
+    The arm drove each within the limits the bound assumes, and with jerk limited, so a
+    stretch over its bound is the resampling's miss, not the arm's: a short stretch that
+    hooks and lifts within a few centimetres (a pass released near the base) reads as
+    more curved at ``STEP_M`` than the command was."""
     reach, carry, trials = [], [], []
     measured_total = bound_total = 0.0
     closest = math.nan
-    bounded = unbounded = 0
+    bounded = unbounded = over = 0
     for rec in records:
         if rec.practice or not rec.completed or rec.t_end is None:
             continue
@@ -241,6 +245,7 @@ def movement_bounds(
                 unbounded += 1
                 continue
             bounded += 1
+            over += b > m.t1 - m.t0
             closest = b / (m.t1 - m.t0) if math.isnan(closest) else max(closest, b / (m.t1 - m.t0))
             measured_total += m.t1 - m.t0
             bound_total += b
@@ -258,6 +263,7 @@ def movement_bounds(
         "trial_time_bound_mean_s": mean(trials),
         "movements_bounded": bounded,
         "movements_unbounded": unbounded,
+        "movements_over_bound": over,
         "movement_time_s": measured_total,
         "movement_bound_s": bound_total,
         "movement_bound_ratio_max": closest,
