@@ -129,7 +129,8 @@ def _run(
     inp, sp, params = Inputs(), Outbox(), ModelParams()
     node = SimpleNamespace(log=logging.getLogger("pace"), inbox=SimpleNamespace(rejected_counts=dict))
     model = HandAgent(params.agent if agent is None else agent, dt=params.dt)
-    # Not bridged: the node neither leashes the model nor re-anchors it (papac sim's agent).
+    # Bridged only when leashed: otherwise the node neither leashes the model nor
+    # re-anchors it to the hand, as for papac sim's agent.
     loop = AgentLoop("papac", model, inp, layout, node, 0.25, sp, Outbox(), None, leashed)
     v = inp.view
     tx, ty = layout.target_x, layout.target_y[target]
