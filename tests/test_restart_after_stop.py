@@ -3,8 +3,8 @@
 The agent node's period (``AgentLoop``) drives the real ``BridgeCore`` and the simulated
 Panda-like arm (MuJoCo physics, ruckig over the joints) in one process, with no network
 (``pace.reach_and_carry``): each agent period the loop reads the arm's measured hand and
-the bridge's mode, the bridge takes the setpoint and runs its 1 kHz periods.  The scene is one seen in the whole
-loop: PAPAc carries a disc from near its edge of the table towards the nearest target,
+the bridge's mode, the bridge takes the setpoint and runs its 1 kHz periods.  The scene
+is one seen in the whole loop: PAPAc carries a disc from near its edge of the table towards the nearest target,
 a move the arm makes mostly with its shoulder and elbow.  Starting from rest, the joint
 targets of a model that runs ahead of the arm are reached only late (ruckig's
 time-synchronised profiles wait), the tool dips under the table's plane, the workspace
