@@ -22,6 +22,7 @@ from limitcheck import check_stream
 
 from bridges.motion.bench import measure_step_cost
 from bridges.motion.bridge import (
+    WALL_EPS_M,
     BridgeConfig,
     BridgeCore,
     Command,
@@ -227,8 +228,8 @@ GARBAGE = [
     3.0,
 ]
 ws_point = st.tuples(st.floats(-0.9, 0.9), st.floats(-0.1, 0.95), st.floats(0.0, 0.3))
-# A workspace point pushed out across one wall by 1e-9 .. 2 m.
-outside_point = st.tuples(ws_point, st.integers(0, 2), st.booleans(), st.floats(1e-9, 2.0)).map(
+# A workspace point pushed out across one wall by more than the guard's rounding slack, up to 2 m.
+outside_point = st.tuples(ws_point, st.integers(0, 2), st.booleans(), st.floats(2 * WALL_EPS_M, 2.0)).map(
     lambda t: tuple(
         (CFG.workspace_max[i] + t[3] if t[2] else CFG.workspace_min[i] - t[3]) if i == t[1] else t[0][i]
         for i in range(3)
@@ -643,7 +644,7 @@ def test_a_setpoint_on_the_table_to_rounding_is_taken_and_put_on_it():
     assert min(c.p[2] for c in h.commands) >= 0.0
     assert h.commands[-1].p[0] > 0.05
     # Beyond rounding it is outside, as before: refused and counted.
-    assert not h.setpoint((0.09, 0.4, -2e-6))
+    assert not h.setpoint((0.09, 0.4, -2 * WALL_EPS_M))
     assert h.core.counters["rejected_workspace"] == 1
     h.checker.check()
 

@@ -53,10 +53,10 @@ from papac_net.config import check_params, param
 # forever, so it is treated as unusable instead.
 CLOCK_SLACK_S = 0.005
 
-# The workspace guard's rounding slack (m): on a stop point of a state at rest, and on a
-# setpoint (a tool point read back from forward kinematics lies on the table's plane only
-# to rounding, z = -4e-16 m, and an agent that re-anchors to it must not be refused).
-_WALL_EPS = 1e-6
+WALL_EPS_M = 1e-6
+"""The workspace guard's rounding slack (m): on a stop point of a state at rest, and on a
+setpoint (a tool point read back from forward kinematics lies on the table's plane only
+to rounding, z = -4e-16 m, and an agent that re-anchors to it must not be refused)."""
 
 
 class Mode(enum.StrEnum):
@@ -469,7 +469,7 @@ class BridgeCore:
             return self._reject("rejected_malformed")
         if not (is_finite3(p3) and is_finite3(v3) and math.isfinite(t)):
             return self._reject("rejected_non_finite")
-        lo, hi, eps = self._lo, self._hi, _WALL_EPS
+        lo, hi, eps = self._lo, self._hi, WALL_EPS_M
         if not all(lo[i] - eps <= p3[i] <= hi[i] + eps for i in range(3)):
             return self._reject("rejected_workspace")
         # Within rounding of a wall is on it: the hand is never sent past one.
@@ -552,7 +552,7 @@ class BridgeCore:
         slack = self._cfg.joint_stop_slack_m if self.joint_limits is not None else 0.0
         for i in range(3):
             s = stop_point[i]
-            if s > max(hi[i] + slack, p[i]) + _WALL_EPS or s < min(lo[i] - slack, p[i]) - _WALL_EPS:
+            if s > max(hi[i] + slack, p[i]) + WALL_EPS_M or s < min(lo[i] - slack, p[i]) - WALL_EPS_M:
                 return True
         return False
 
