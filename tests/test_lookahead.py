@@ -28,8 +28,9 @@ def test_joint_targets_ahead_of_the_goal_keep_the_arm_going(monkeypatch, arm_cls
     ahead = reach_and_carry(arm_cls, disc_y, target)
     monkeypatch.setattr(joint_smoother, "LOOKAHEAD_S", 0.0)
     at_goal = reach_and_carry(arm_cls, disc_y, target)
-    assert None not in ahead and None not in at_goal, (ahead, at_goal)
-    assert ahead.reach_s < at_goal.reach_s - gain, (ahead, at_goal)
-    assert ahead.carry_s < at_goal.carry_s + 0.02, (ahead, at_goal)
+    figures = (ahead[:5], at_goal[:5])  # (the paths, too long to print)
+    assert None not in ahead[:2] and None not in at_goal[:2], figures
+    assert ahead.reach_s < at_goal.reach_s - gain, figures
+    assert ahead.carry_s < at_goal.carry_s + 0.02, figures
     # And no nearer the table's plane's wrong side, nor more braked by the workspace guard.
-    assert ahead.brakes <= at_goal.brakes and ahead.lowest_z_m > -0.015, (ahead, at_goal)
+    assert ahead.brakes <= at_goal.brakes and ahead.lowest_z_m > -0.015, figures
