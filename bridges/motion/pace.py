@@ -34,6 +34,10 @@ from bridges.motion.separation import SeparationConfig
 
 AGENT_PERIOD_S = 0.008  # 125 Hz: close to the agent's 120 Hz and a whole number of bridge periods
 BRIDGE_PERIOD_S = 0.001
+CLOCK_ORIGIN_S = 1000.0
+"""Where the harness's clock starts (s).  The node counts model steps from clock
+differences, whose rounding depends on the clock's magnitude: started at the machine's
+monotonic time, a run's figures moved by tens of milliseconds from one boot to the next."""
 
 PACE_SCENES = (
     (0.2787, 0, None), (0.2787, 4, None), (0.3483, 2, None), (0.418, 1, None),
@@ -132,6 +136,7 @@ def _run(
     # Bridged only when leashed: otherwise the node neither leashes the model nor
     # re-anchors it to the hand, as for papac sim's agent.
     loop = AgentLoop("papac", model, inp, layout, node, 0.25, sp, Outbox(), None, leashed)
+    loop.model_t = loop.last_tick = CLOCK_ORIGIN_S
     v = inp.view
     tx, ty = layout.target_x, layout.target_y[target]
     v.sides, v.hands, v.trial, v.phase, v.holder = {"papac": "A", "human": "B"}, {"papac": start}, 0, "free", None
