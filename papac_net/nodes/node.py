@@ -32,6 +32,12 @@ def setup_logging(verbose: bool = False) -> None:
 #: How often a node waiting for something says so (s).
 WAIT_LOG_S = 5.0
 
+#: How long a node waits for its Zenoh session to close (s) before it leaves without it.
+#: A close takes 0.15-0.22 s here; once, in a full test run, the task node's took more
+#: than 15 s after SIGINT, and a supervisor waiting for the node to exit would have
+#: waited with it.
+CLOSE_TIMEOUT_S = 5.0
+
 #: Scheduling per role.  The links of the control loop run ahead of everything else on
 #: the machine: the agent's setpoints (the motion bridge brakes when they are 0.1 s
 #: apart), the tracker's samples (the bridge's separation monitoring assumes the worst of
@@ -221,6 +227,26 @@ class Node:
             self.stopping.wait(dt)
 
     def close(self) -> None:
+        """Undeclare everything and close the session, for at most :data:`CLOSE_TIMEOUT_S`.
+
+        A close still running then is left to itself: the node logs it and ends its
+        process with status 0, its work done (records are fsynced as they are written),
+        rather than hang its supervisor."""
+        done = threading.Event()
+
+        def shut() -> None:
+            try:
+                self._close()
+            finally:
+                done.set()
+
+        threading.Thread(target=shut, name="zenoh-close", daemon=True).start()
+        if not done.wait(CLOSE_TIMEOUT_S):
+            self.log.error("the zenoh session did not close within %.0f s: leaving without it", CLOSE_TIMEOUT_S)
+            logging.shutdown()
+            os._exit(0)
+
+    def _close(self) -> None:
         for s in reversed(self._subs):
             try:
                 s.undeclare()
