@@ -359,3 +359,16 @@ def test_bench_web_reports_both_round_trips(browser, tmp_path, watch):
     out = bench_web(samples=30, browser=browser, log_dir=tmp_path)
     assert out["hand_samples"] >= 20 and out["echo_samples"] >= 30, out
     assert 0 < out["echo_p50_ms"] < 5000 and 0 < out["web_p50_ms"] < 5000, out
+
+
+def test_papac_play_hands_the_web_node_a_token_that_begins_with_a_dash(tmp_path):
+    """secrets.token_urlsafe draws "-" first once in 64: passed as a separate argument,
+    argparse read it as an option and the web node died (exit 2) before its URL."""
+    from papac_net.cli import build_parser
+    from papac_net.web.play import build_children
+
+    args = build_parser().parse_args(["play", "--trials", "2", "--records", str(tmp_path / "t.jsonl")])
+    web = next(ch for ch in build_children(args, tmp_path, 7447, "-Xk9_token") if ch.name == "web")
+    argv = list(web.argv)
+    parsed = build_parser().parse_args(argv[argv.index("web") :])
+    assert parsed.token == "-Xk9_token"

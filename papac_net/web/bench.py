@@ -82,7 +82,7 @@ def bench_web(
             Child("task", papac_argv("task", "--table", table, "--listen", f"tcp/127.0.0.1:{zport}",
                                      "--trials", "100000", "--records", str(d / "trials.jsonl")), d / "task.log"),
             Child("agent", papac_argv("agent", *net), d / "agent.log"),
-            Child("web", papac_argv("web", *net, "--port", str(wport), "--token", token), d / "web.log"),
+            Child("web", papac_argv("web", *net, "--port", str(wport), f"--token={token}"), d / "web.log"),
         ]  # fmt: skip
         try:
             for ch in children:

@@ -49,7 +49,8 @@ def build_children(args: argparse.Namespace, run_dir: Path, zport: int, token: s
     agent += ["--log-dir", str(run_dir), *layout]
     if args.params is not None:
         agent += ["--params", str(args.params)]
-    web = ["web", *common, *connect, "--host", args.host, "--port", str(args.port), "--token", token]
+    # --token=... : a URL-safe token may begin with "-", which argparse would read as an option.
+    web = ["web", *common, *connect, "--host", args.host, "--port", str(args.port), f"--token={token}"]
     web += ["--actor", HUMAN_ID, "--agent", AGENT_ID, *layout]
     nodes = [("task", task), ("agent", agent), ("web", web)]
     if args.driver != "none":
