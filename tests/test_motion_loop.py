@@ -180,6 +180,30 @@ def test_inputs_stamped_after_the_period_began_are_fresh_not_a_clock_fault():
     assert loop.log.warnings == []
 
 
+def test_inputs_stamped_out_of_order_are_judged_at_the_newest_stamp():
+    # Two subscriber threads stamp their samples, then queue for the lock: a hand sample
+    # stamped before a setpoint can take the lock after it.  The period is judged at the
+    # newest stamp seen, not the last one handed over, so the setpoint is never "from the
+    # future" (a false watchdog stop: it read as arrived -5 ms ago).
+    cfg = BridgeConfig(require_human=True)
+    loop, _ = _loop(cfg)
+    loop.log = RecordingLog()
+    now = T0
+    for k in range(800):
+        loop.offer_human(now, (0.3, 0.6, 0.05), (0.0, 0.0, 0.0))
+        loop.offer_setpoint(now, (0.3 + 0.0002 * k, 0.15, 0.05), (0.2, 0.0, 0.0), now)
+        if k >= 600:  # the setpoint stamped 8 ms after the hand sample, handed over first
+            loop.offer_setpoint(now + 0.008, (0.3 + 0.0002 * k, 0.15, 0.05), (0.2, 0.0, 0.0), now + 0.008)
+            loop.offer_human(now + 0.001, (0.3, 0.6, 0.05), (0.0, 0.0, 0.0))
+        cmd = loop.tick(now)
+        if k >= 600:
+            assert cmd.mode is Mode.TRACKING, (k, cmd)
+        now += cfg.dt
+    c = loop.counters()
+    assert c["watchdog_stops"] == 0 and c["protective_stops"] == 0, c
+    assert loop.log.warnings == []
+
+
 def test_a_watchdog_stop_is_logged_with_its_cause():
     loop, _ = _loop()
     loop.log = RecordingLog()

@@ -298,7 +298,8 @@ class MotionLoop:
                 # Sent in time but arrived late: the delay is in transit or in this process.
                 if gap > 0.1 and sent_gap <= 0.1:
                     self.sp_late_in_transit += 1
-            self.last_arrival = self.newest_arrival = now
+            self.last_arrival = now
+            self.newest_arrival = max(self.newest_arrival, now)
             self._last_sent = sent if isinstance(sent, float) else math.nan
             if not self.relocating:  # (relocating: braking to rest before the side change, no new targets)
                 if self.core.offer_setpoint(now, p, vel):
@@ -311,7 +312,7 @@ class MotionLoop:
     def offer_human(self, now: float, p: Any, vel: Any) -> None:
         """A tracker sample of the human's hand that arrived at ``now`` (monotonic s)."""
         with self.lock:
-            self.newest_arrival = now
+            self.newest_arrival = max(self.newest_arrival, now)
             self.core.offer_human(now, p, vel)
 
     def _log_watchdog(self, now: float) -> None:
