@@ -1,5 +1,5 @@
 """Scheduling by role: the agent and the tracker bridge run every thread (Zenoh's
-included) round-robin real-time at ROLE_REALTIME; the task stays at the default."""
+included) round-robin real-time at ROLE_REALTIME; the task yields (YIELD_NICENESS)."""
 
 import os
 from pathlib import Path
@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from netutil import wait_for
 
-from papac_net.nodes.node import LOOP_ABOVE, ROLE_REALTIME, set_niceness
+from papac_net.nodes.node import LOOP_ABOVE, ROLE_REALTIME, YIELD_NICENESS, set_niceness
 
 
 def thread_niceness(pid: int) -> list[int]:
@@ -77,3 +77,56 @@ def test_agent_and_tracker_threads_run_ahead_and_the_task_does_not(procs):
         assert sched.pop(p.pid) == loop, role
         assert len(sched) > 3 and set(sched.values()) == {(os.SCHED_RR, rr)}, (role, sched)
     assert set(thread_scheduling(procs.procs["task"].pid).values()) == {(os.SCHED_OTHER, 0)}
+
+
+def test_the_task_node_yields_on_every_thread(procs):
+    # No privilege needed: a process may always lower its own priority.
+    task = procs.start("task", "task", "--trials", "2", "--records", str(procs.tmp / "trials.jsonl"), listen=True)
+    assert wait_for(lambda: "up" in procs.log("task"), 30), procs.log("task")
+    base = os.getpriority(os.PRIO_PROCESS, 0)  # what the test's children start from
+    want = max(base, YIELD_NICENESS)
+    assert wait_for(lambda: len(thread_niceness(task.pid)) > 3, 10)
+    assert set(thread_niceness(task.pid)) == {want}, thread_niceness(task.pid)
+
+
+CALL_YIELDING = """
+import os, threading, time
+from papac_net.nodes.node import call_yielding
+from papac_net.wire.session import open_session
+got = []
+
+
+def subscribed():
+    s = open_session(listen=["tcp/127.0.0.1:PORT"], connect=[])
+    return s, s.declare_subscriber("nice/test", lambda sample: got.append(1))  # its own callback thread
+
+
+a, sub = call_yielding(subscribed)
+b = open_session(connect=["tcp/127.0.0.1:PORT"], listen=[])
+time.sleep(1.0)  # the link's reader and writer threads start now, from Zenoh's own
+b.put("nice/test", b"1")
+time.sleep(0.5)
+assert got, "the subscription never ran"
+main = threading.get_native_id()
+print({int(t): os.getpriority(os.PRIO_PROCESS, int(t)) for t in os.listdir("/proc/self/task")}, main)
+b.close(); a.close()
+"""
+
+
+def test_call_yielding_gives_zenohs_threads_its_niceness_and_leaves_the_callers(tmp_path):
+    # In a fresh process: Zenoh's threads are the process's, started with its first session.
+    import ast
+    import subprocess
+    import sys
+
+    from netutil import free_tcp_port
+
+    port = free_tcp_port()
+    code = CALL_YIELDING.replace("PORT", str(port))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    line = out.stdout.strip().splitlines()[-1]
+    nice, main = ast.literal_eval(line.rsplit(" ", 1)[0]), int(line.rsplit(" ", 1)[1])
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    assert nice.pop(main) == base, (nice, main)
+    assert len(nice) > 3 and set(nice.values()) == {max(base, YIELD_NICENESS)}, nice

@@ -23,9 +23,11 @@ from webutil import (
     close_to,
     launch,
     open_page,
+    page_status,
     pixel,
     settled_pixel,
     start_stack,
+    trial_story,
     url_from,
 )
 
@@ -271,7 +273,8 @@ def test_a_person_plays_against_papac_through_papac_play(tmp_path, browser, watc
                 page.evaluate("document.getElementById('toggle').click()")
             return st["phase"] == "done"
 
-        assert person.play(until, 200), records(rec)
+        assert person.play(until, 200), trial_story(records(rec)) + "\n" + page_status(page)
+        status = page_status(page)
         page.close()
         rest, _ = proc.communicate(timeout=60)
         lines.append(rest)
@@ -281,8 +284,9 @@ def test_a_person_plays_against_papac_through_papac_play(tmp_path, browser, watc
             proc.wait(10)
     text = "".join(lines)
     assert proc.returncode == 0, text
-    assert "this run" in text and f"trials completed: {trials} of {trials}" in text, text
     recs = records(rec)
+    story = f"{text}\n{trial_story(recs)}\npage: {status}\nagent log:\n{(out / 'agent.log').read_text()[-3000:]}"
+    assert "this run" in text and f"trials completed: {trials} of {trials}" in text, story
     assert len(recs) == trials
     pickers = [actor for r in recs for _, actor in r["picks"]]
     print("picks:", pickers, "completed by:", [r["completed_by"] for r in recs])

@@ -150,6 +150,35 @@ class Person:
         return False
 
 
+def trial_story(recs: list[dict], every_s: float = 1.0) -> str:
+    """Each trial in a line or a few, for a failure message: who picked and passed when
+    (s from the disc's appearance), how it ended, and, for a trial left incomplete, where
+    each hand was every ``every_s`` s (x, y, z in cm)."""
+    out = []
+    for r in recs:
+        t0 = r["t_start"]
+        end = "completed by " + str(r["completed_by"]) if r["completed"] else "INCOMPLETE"
+        dur = f"{r['t_end'] - t0:.1f} s" if r.get("t_end") is not None else "running"
+        picks = ", ".join(f"{a} {t - t0:.1f}" for t, a in r["picks"]) or "none"
+        passes = ", ".join(f"{p[1]} {p[0] - t0:.1f}" for p in r["passes"]) or "none"
+        out.append(f"trial {r['trial']}: {end} after {dur}; picks {picks}; passes {passes}")
+        if not r["completed"]:
+            for actor, path in sorted(r.get("paths", {}).items()):
+                seen, pts = -math.inf, []
+                for t, x, y, z in path:
+                    if t - seen >= every_s:
+                        seen = t
+                        pts.append(f"{t - t0:.0f}s ({100 * x:.0f},{100 * y:.0f},{100 * z:.0f})")
+                out.append(f"  {actor}: " + " ".join(pts))
+    return "\n".join(out)
+
+
+def page_status(page: Any) -> str:
+    """What the page itself says: connection, trial, message."""
+    ids = ["conn", "trial", "msg", "role"]
+    return page.evaluate("(ids) => ids.map((i) => document.getElementById(i)?.textContent).join(' | ')", ids)
+
+
 def url_from(text: str) -> str | None:
     m = re.search(r"(http://127\.0\.0\.1:\d+/\?token=[A-Za-z0-9_-]+)", text)
     return m.group(1) if m else None

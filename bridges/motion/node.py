@@ -455,13 +455,13 @@ def run(args: argparse.Namespace) -> int:
 
     gc.freeze()  # what exists now is never collected: shorter pauses in the loop
     sys.setswitchinterval(0.0002)  # hand the GIL over quickly between loop and callbacks
-    spin = SPIN_S["default"]
+    spin, scheduling = SPIN_S["default"], "default"
     if not args.no_realtime:
         try:
             # A 1 kHz loop on a shared machine misses deadlines when preempted; real-time
             # priority is what control loops on Linux use.  Needs root or CAP_SYS_NICE.
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
-            spin = SPIN_S["realtime"]
+            spin, scheduling = SPIN_S["realtime"], "fifo 50"
         except (PermissionError, OSError, AttributeError) as e:
             node.log.warning("no real-time priority (%s): expect more missed deadlines", e)
     pacer = Pacer(period, spin)
@@ -475,5 +475,6 @@ def run(args: argparse.Namespace) -> int:
         if args.stats is not None:
             # Which driver: the demo's watch rebuilds it (not started) for the arm's bound.
             driver_info = {"driver": args.driver, "driver_options": options, "period_s": period}
+            driver_info["scheduling"] = scheduling
             args.stats.write_text(json.dumps({**loop.stats(pacer, rate), **driver_info}))
         node.close()

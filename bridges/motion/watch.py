@@ -17,6 +17,7 @@ from bridges.motion.checker import StreamChecker
 from bridges.motion.config import MotionConfig
 from bridges.motion.path_time import movement_bounds, run_arms
 from papac_net.config import load_toml
+from papac_net.nodes.node import call_yielding
 from papac_net.nodes.task_node import read_trials
 from papac_net.wire import contract as c
 from papac_net.wire.codec import WireError, decode
@@ -49,10 +50,16 @@ class CommandWatch:
             min_separation=sep.intrusion_distance_m + sep.human_uncertainty_m + sep.robot_uncertainty_m,
         )
         self.lock = threading.Lock()
+        # Its callbacks check every command at the bridge's rate, on threads that yield to
+        # the control loop's processes (they would compete with them for the CPU).
+        call_yielding(self._subscribe, table, port, human, zenoh_config)
+
+    def _subscribe(self, table: str, port: int, human: str, zenoh_config: Path | None) -> None:
         if zenoh_config is not None:
             self.session = open_session(str(zenoh_config))
         else:
             self.session = open_session(connect=[f"tcp/127.0.0.1:{port}"], listen=["tcp/127.0.0.1:0"])
+        agent = self.agent
 
         def on_cmd(sample) -> None:
             try:
@@ -114,9 +121,8 @@ def bridge_summary(run_dir: Path, watch: CommandWatch) -> dict[str, object]:
     out["setpoint_gaps_over_100ms"] = stats.get("setpoint_gaps_over_100ms")
     out["setpoint_gap_max_ms"] = stats.get("setpoint_gap_max_ms")
     out["setpoint_gaps_late_in_transit"] = stats.get("setpoint_gaps_late_in_transit")
-    out["bridge_loop"] = {
-        k: stats.get(k) for k in ("period_p50_ms", "period_p99_ms", "period_max_ms", "jitter_p99_ms", "missed_share")
-    }
+    loop_keys = ("period_p50_ms", "period_p99_ms", "period_max_ms", "jitter_p99_ms", "missed_share", "scheduling")
+    out["bridge_loop"] = {k: stats.get(k) for k in loop_keys}
     # The arm's bound is a figure about the run, not part of it: a driver that cannot be
     # built again here (or records it cannot bound) cost the figure, not the summary.
     try:

@@ -53,6 +53,14 @@ ROLE_REALTIME = {"agent": 10, "tracker": 10, "bridge": 10}
 #: (100 ms): setpoints 124 ms apart at RR 10 throughout.
 LOOP_ABOVE = 2
 ROLE_NICENESS = {"agent": -10, "tracker": -10, "bridge": -10}
+#: Off the control loop, a process yields: the task node, and the demo's own checker of
+#: the command stream (:func:`call_yielding`).  Raising one's niceness needs no privilege,
+#: so on a machine that grants neither of the above this is what still leaves the loop's
+#: links the CPU.  Measured without CAP_SYS_NICE (docs/performance.md, "Scheduling"): the
+#: bridge missed 37% of its periods with the demo's checker and the task at nice 0, 7%
+#: with them at 10, and the protective stops of a 32-trial sim-arm run went from 10 to 0.
+YIELD_NICENESS = 10
+ROLE_YIELD = {"task": YIELD_NICENESS}
 
 
 def _threads() -> list[int]:
@@ -96,6 +104,30 @@ def set_realtime(priority: int) -> bool:
     return True
 
 
+def call_yielding(fn: Callable[..., Any], *args: Any, nice: int = YIELD_NICENESS, **kwargs: Any) -> Any:
+    """``fn(*args, **kwargs)`` called on a new thread at niceness ``nice``; its result (or
+    its exception, raised here).  The threads ``fn`` starts inherit that niceness: Zenoh's,
+    when it opens the process's first session, and the thread a subscription's Python
+    callback runs on, started where the subscriber is declared.  The caller's own thread,
+    and the processes it starts later, keep theirs."""
+    box: dict[str, Any] = {}
+
+    def call() -> None:
+        try:
+            with contextlib.suppress(OSError):  # (raising niceness is always allowed; a sandbox may refuse)
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
+            box["result"] = fn(*args, **kwargs)
+        except BaseException as e:  # handed to the caller
+            box["error"] = e
+
+    t = threading.Thread(target=call, name="yielding")
+    t.start()
+    t.join()
+    if "error" in box:
+        raise box["error"]
+    return box["result"]
+
+
 def raise_priority(role: str) -> str | None:
     """Apply the role's scheduling (:data:`ROLE_REALTIME`, else :data:`ROLE_NICENESS`) to
     every thread; returns what was applied ("rr 10", "nice -10"), None if nothing."""
@@ -126,6 +158,8 @@ class Node:
         wanted = role in ROLE_REALTIME or role in ROLE_NICENESS
         if wanted and raise_priority(role) is None:
             self.log.info("running at the default priority (a higher one needs CAP_SYS_NICE)")
+        if role in ROLE_YIELD:
+            set_niceness(ROLE_YIELD[role])
         self.session = session_from_args(args)
         self._realtime = wanted and raise_priority(role) == f"rr {ROLE_REALTIME.get(role)}"
         self.inbox = Inbox(logger=self.log)
