@@ -56,9 +56,9 @@ ROLE_NICENESS = {"agent": -10, "tracker": -10, "bridge": -10}
 #: Off the control loop, a process yields: the task node, and the demo's own checker of
 #: the command stream (:func:`call_yielding`).  Raising one's niceness needs no privilege,
 #: so on a machine that grants neither of the above this is what still leaves the loop's
-#: links the CPU.  Measured without CAP_SYS_NICE (docs/performance.md, "Scheduling"): the
-#: bridge missed 37% of its periods with the demo's checker and the task at nice 0, 7%
-#: with them at 10, and the protective stops of a 32-trial sim-arm run went from 10 to 0.
+#: links the CPU.  Measured without CAP_SYS_NICE on a busy host (docs/performance.md,
+#: "Scheduling"): the bridge missed 37% of its periods with the demo's checker and the
+#: task at nice 0, 1.1% with them at 10; a 32-trial sim-arm run's protective stops 10 -> 0.
 YIELD_NICENESS = 10
 ROLE_YIELD = {"task": YIELD_NICENESS}
 
