@@ -190,11 +190,13 @@ def test_inputs_stamped_out_of_order_are_judged_at_the_newest_stamp():
     loop.log = RecordingLog()
     now = T0
     for k in range(800):
-        loop.offer_human(now, (0.3, 0.6, 0.05), (0.0, 0.0, 0.0))
-        loop.offer_setpoint(now, (0.3 + 0.0002 * k, 0.15, 0.05), (0.2, 0.0, 0.0), now)
-        if k >= 600:  # the setpoint stamped 8 ms after the hand sample, handed over first
-            loop.offer_setpoint(now + 0.008, (0.3 + 0.0002 * k, 0.15, 0.05), (0.2, 0.0, 0.0), now + 0.008)
-            loop.offer_human(now + 0.001, (0.3, 0.6, 0.05), (0.0, 0.0, 0.0))
+        sp, hand = (0.3 + 0.0002 * k, 0.15, 0.05), (0.3, 0.6, 0.05)
+        if k < 600:  # past the separation monitor's resume hold, in order
+            loop.offer_human(now, hand, (0.0, 0.0, 0.0))
+            loop.offer_setpoint(now, sp, (0.2, 0.0, 0.0), now)
+        else:  # the setpoint stamped 7 ms after the hand sample, handed over first
+            loop.offer_setpoint(now + 0.008, sp, (0.2, 0.0, 0.0), now + 0.008)
+            loop.offer_human(now + 0.001, hand, (0.0, 0.0, 0.0))
         cmd = loop.tick(now)
         if k >= 600:
             assert cmd.mode is Mode.TRACKING, (k, cmd)

@@ -1,11 +1,14 @@
 """Scheduling by role: the agent and the tracker bridge run every thread (Zenoh's
 included) round-robin real-time at ROLE_REALTIME; the task yields (YIELD_NICENESS)."""
 
+import ast
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
-from netutil import wait_for
+from netutil import free_tcp_port, wait_for
 
 from papac_net.nodes.node import LOOP_ABOVE, ROLE_REALTIME, YIELD_NICENESS, set_niceness
 
@@ -115,12 +118,6 @@ b.close(); a.close()
 
 def test_call_yielding_gives_zenohs_threads_its_niceness_and_leaves_the_callers(tmp_path):
     # In a fresh process: Zenoh's threads are the process's, started with its first session.
-    import ast
-    import subprocess
-    import sys
-
-    from netutil import free_tcp_port
-
     port = free_tcp_port()
     code = CALL_YIELDING.replace("PORT", str(port))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -474,7 +474,8 @@ def run(args: argparse.Namespace) -> int:
         loop.driver.stop()
         if args.stats is not None:
             # Which driver: the demo's watch rebuilds it (not started) for the arm's bound.
-            driver_info = {"driver": args.driver, "driver_options": options, "period_s": period}
-            driver_info["scheduling"] = scheduling
+            driver_info = {
+                "driver": args.driver, "driver_options": options, "period_s": period, "scheduling": scheduling
+            }  # fmt: skip
             args.stats.write_text(json.dumps({**loop.stats(pacer, rate), **driver_info}))
         node.close()

@@ -34,10 +34,10 @@ from bridges.motion.separation import SeparationConfig
 
 AGENT_PERIOD_S = 0.008  # 125 Hz: close to the agent's 120 Hz and a whole number of bridge periods
 BRIDGE_PERIOD_S = 0.001
+#: Where the harness's clock starts (s).  The node counts model steps from clock
+#: differences, whose rounding depends on the clock's magnitude: started at the machine's
+#: monotonic time, a run's figures moved by tens of milliseconds from one boot to the next.
 CLOCK_ORIGIN_S = 1000.0
-"""Where the harness's clock starts (s).  The node counts model steps from clock
-differences, whose rounding depends on the clock's magnitude: started at the machine's
-monotonic time, a run's figures moved by tens of milliseconds from one boot to the next."""
 
 PACE_SCENES = (
     (0.2787, 0, None), (0.2787, 4, None), (0.3483, 2, None), (0.418, 1, None),

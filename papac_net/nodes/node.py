@@ -12,6 +12,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import zenoh
@@ -110,22 +111,14 @@ def call_yielding(fn: Callable[..., Any], *args: Any, nice: int = YIELD_NICENESS
     when it opens the process's first session, and the thread a subscription's Python
     callback runs on, started where the subscriber is declared.  The caller's own thread,
     and the processes it starts later, keep theirs."""
-    box: dict[str, Any] = {}
 
-    def call() -> None:
-        try:
-            with contextlib.suppress(OSError):  # (raising niceness is always allowed; a sandbox may refuse)
-                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
-            box["result"] = fn(*args, **kwargs)
-        except BaseException as e:  # handed to the caller
-            box["error"] = e
+    def call() -> Any:
+        with contextlib.suppress(OSError):  # (raising niceness is always allowed; a sandbox may refuse)
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
+        return fn(*args, **kwargs)
 
-    t = threading.Thread(target=call, name="yielding")
-    t.start()
-    t.join()
-    if "error" in box:
-        raise box["error"]
-    return box["result"]
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="yielding") as pool:
+        return pool.submit(call).result()
 
 
 def raise_priority(role: str) -> str | None:
