@@ -260,6 +260,9 @@ while True:
 """
 
 
+SETTLE_S = 0.25
+
+
 def test_a_recorder_killed_with_sigkill_leaves_a_readable_file(procs, children, tmp_path):
     key, rate = c.tracker_hand_key(procs.table, "human"), 500
     pub = children(PUBLISHER.format(ep=endpoint(procs.port), key=key, rate=rate))
@@ -274,7 +277,12 @@ def test_a_recorder_killed_with_sigkill_leaves_a_readable_file(procs, children, 
     got = reader.read(out)
     msgs = got.by_topic()[key]
     assert reader.summary(out) is None  # it never closed
-    seqs = [decode("tracker_hand", m.data).seq for m in msgs]
+    # Zenoh can miss one message while a new subscriber's link comes up (within the
+    # first few of the stream, about 1 subscription in 40 on a loaded machine, with
+    # either congestion control: docs/recording.md), so the stream is judged from
+    # SETTLE_S after its first message; what is left still spans several flushes.
+    settled = [m for m in msgs if m.log_time >= msgs[0].log_time + SETTLE_S * 1e9]
+    seqs = [decode("tracker_hand", m.data).seq for m in settled]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), "a message lost inside the readable part"
     # Flushed every 0.5 s: at most about that much is lost at the end.
     assert msgs[-1].log_time >= killed_ns - 1_500_000_000, (killed_ns - msgs[-1].log_time) / 1e9
