@@ -9,7 +9,7 @@ import pytest
 
 from papac_net.model import HandAgent, ModelParams, Perception, Seat
 from papac_net.model.agent import Disc
-from papac_net.model.keepout import KeepOut, blocked, steer_point
+from papac_net.model.keepout import KeepOut, blocked, steer_point, turn_slowing
 
 # A zone like side A's arm base's (bridges/motion/drivers/sim_arm.py), its edge at y = 0.
 KO = KeepOut(-0.14, 0.26, 0.25, 0.0, -1.0)
@@ -157,6 +157,16 @@ def test_papac_goes_round_the_base_with_eq6_and_loses_little_time():
     # the hand out of the arm's own 0.15 m keep-out cylinder.
     assert min(closest) > 0.15, min(closest)
     assert sum(times) / len(times) < 1.25 * sum(times_straight) / len(times_straight)
+
+
+def test_turn_slowing_is_full_speed_near_the_goal_direction_and_none_across_it():
+    a = 1.05
+    assert [turn_slowing(e, a) for e in (0.0, 0.5, -1.0, a)] == [1.0, 1.0, 1.0, 1.0]
+    assert turn_slowing(1.3, a) == pytest.approx(math.cos(1.3) / math.cos(a))
+    assert turn_slowing(-1.3, a) == turn_slowing(1.3, a)
+    falling = [turn_slowing(a + k * (math.pi / 2 - a) / 10, a) for k in range(11)]
+    assert all(x > y for x, y in zip(falling, falling[1:])) and falling[-1] < 1e-12
+    assert turn_slowing(2.0, a) == turn_slowing(math.pi, a) == turn_slowing(-3.0, a) == 0.0
 
 
 def test_no_zone_means_the_same_steps():

@@ -14,7 +14,7 @@ def _length(run, after_pick: bool) -> float:
     return sum(math.dist(a, b) for a, b in zip(pts, pts[1:]))
 
 
-def test_the_arms_base_lengthens_the_models_carry_and_the_leashed_hand_stays_out_of_it():
+def test_the_arms_base_slows_the_models_carry_and_the_leashed_hand_stays_out_of_it():
     ko = SimArm("A").keep_out
     straight = model_reach_and_carry(*SCENE)
     round_ = model_reach_and_carry(*SCENE, keep_out=ko)
@@ -23,8 +23,10 @@ def test_the_arms_base_lengthens_the_models_carry_and_the_leashed_hand_stays_out
         assert None not in run[:2], run[:2]
         # A perfect hand's path is the model's own: on the table throughout these scenes.
         assert all(x[3] == 0.0 for x in run.path), max(abs(x[3]) for x in run.path)
-    # Measured: 1.62 s and 1.6 m straight, 2.22 s and 2.2 m round the base.
-    assert round_.carry_s > straight.carry_s + 0.3 and _length(round_, True) > _length(straight, True) + 0.3
+    # Measured: 1.62 s and 1.56 m straight, 1.86 s and 1.38 m round the base (2.22 s and
+    # 2.18 m when the hand turned at speed after the pick: keepout.turn_slowing).
+    assert straight.carry_s + 0.1 < round_.carry_s < straight.carry_s + 0.4
+    assert _length(round_, True) < _length(straight, True) + 0.1
     # papac sim's model crosses the zone; on the leash the hand keeps out of it.
     closest = [min(math.hypot(x[1] - ko.cx, x[2] - ko.cy) for x in r.path) for r in (straight, leashed)]
     assert closest[0] < ko.radius <= closest[1], closest

@@ -24,7 +24,7 @@ import numpy as np
 from papac_net.model import decision
 from papac_net.model.angles import wrap
 from papac_net.model.avoid import avoid_term, goal_fade
-from papac_net.model.keepout import KeepOut, approach_cap, steer_point
+from papac_net.model.keepout import KeepOut, approach_cap, steer_point, turn_slowing
 from papac_net.model.margin import approach_cap as margin_cap
 from papac_net.model.params import HandModelParams
 
@@ -396,8 +396,11 @@ class HandAgent:
             if av.go_round and self.seat_ is not None:  # the way round the co-actor's hand and arm
                 sx, sy = self._round_coactor(x, y, gx, gy, per, d_keep)
         ko = per.keep_out
+        going_round = False
         if ko is not None:  # the way round my own keep-out zone (keepout.py)
+            px, py = sx, sy
             sx, sy = steer_point(ko, x, y, sx, sy, prm.keep_out.margin)
+            going_round = sx != px or sy != py
         if sx != gx or sy != gy:
             dx, dy = sx - x, sy - y
         # Eq 6, goal term (inlined from heading.goal_term: this is the hot path).
@@ -447,6 +450,8 @@ class HandAgent:
             cap = approach_cap(ko, x, y, phi, prm.keep_out.approach_time)
             if v_star > cap:
                 v_star = cap
+        if going_round:  # turn, then go (keepout.turn_slowing)
+            v_star *= turn_slowing(e, prm.keep_out.full_speed_angle)
         if avoid:  # keep the separation: the bridge's S_p plus a margin, or my own clearance
             # (PAPAc may go as near as its goal is; a person waits for the robot to make room.)
             goal_xy = (gx, gy) if s_p == s_p else None

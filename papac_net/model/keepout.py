@@ -18,6 +18,9 @@ docs/keys.md) and the agent goes round it:
   hand then runs along the tangent, round the disc, and heads for the sub-goal once the
   line is clear.  Eq 7 (the speed) still uses the distance to the sub-goal itself, but
   the speed toward the centre is capped (:func:`approach_cap`) while eq 6 turns.
+* While it goes round, a hand heading well off eq 6's goal direction slows
+  (:func:`turn_slowing`) until it has turned: at speed, eq 6's turn after a pick is a
+  wide arc that swings the hand toward the tail and back.
 * The agent goes round the disc grown by a margin (its turning lag), or round the disc
   itself when the sub-goal lies in that margin.  A sub-goal inside the disc is never
   blocked (the task put it there; the arm does its best), and a hand inside the disc
@@ -108,6 +111,19 @@ def approach_cap(ko: KeepOut, x: float, y: float, phi: float, approach_time: flo
         return math.inf
     room = d - ko.radius
     return room / (approach_time * closing) if room > 0.0 else 0.0
+
+
+def turn_slowing(e: float, full_speed_angle: float) -> float:
+    """Factor (0..1) on eq 7's target speed for a hand whose heading is ``e`` (rad) off
+    eq 6's goal direction: 1 within ``full_speed_angle`` (rad), falling as cos(e) to 0
+    at a right angle and beyond.  Eq 6 turns the heading at the same rate whatever the
+    speed, so a hand that turns before it speeds up sweeps no wide arc (after a pick, eq
+    6's short turn swings a fast hand toward the zone's tail, then back round the zone)."""
+    c = _cos(e)
+    if c <= 0.0:
+        return 0.0
+    c0 = _cos(full_speed_angle)
+    return 1.0 if c >= c0 else c / c0
 
 
 def _sense(ko: KeepOut, x: float, y: float, gx: float, gy: float) -> float:

@@ -90,6 +90,14 @@ class KeepOutParams:
         "(0, 10]",
         "speed toward the zone's centre at most (distance to its edge) / this",
     )
+    full_speed_angle: float = param(
+        1.05,
+        "rad",
+        "ours: tuned on the pace harness's carries round both arms' zones (docs/model.md)",
+        "(0, 1.5]",
+        "going round a zone, eq 7's speed is full only within this of eq 6's goal"
+        " direction, falling as cos to none at a right angle",
+    )
 
 
 @dataclass(frozen=True, slots=True)
