@@ -93,7 +93,7 @@ class KeepOutParams:
     full_speed_angle: float = param(
         1.05,
         "rad",
-        "ours: tuned on the pace harness's carries round both arms' zones (docs/model.md)",
+        "ours: the pace harness's carries round both arms' zones, 20-80 degrees tried (docs/fidelity.md)",
         "(0, 1.5]",
         "going round a zone, eq 7's speed is full only within this of eq 6's goal"
         " direction, falling as cos to none at a right angle",
