@@ -82,8 +82,12 @@ def test_page_loads_without_errors_and_draws_the_table(procs, tmp_path, browser)
     assert not close_to(pixel(page, far["x"], min(far["y"], 690)), TABLE_RGB)
     # A target is drawn in its colour where tableToScreen says (red is target 0).
     t0 = page.evaluate(f"window.papac.tableToScreen({LAYOUT.target_x}, {LAYOUT.target_y[0]})")
-    r, g, b = pixel(page, t0["x"], t0["y"])
-    assert r > 150 and g < 100 and b < 100, (r, g, b)
+
+    def red(rgb: tuple[int, int, int]) -> bool:
+        return rgb[0] > 150 and rgb[1] < 100 and rgb[2] < 100
+
+    got = settled_pixel(page, t0["x"], t0["y"], red)
+    assert red(got), got
     page.click("#toggle")
     page.wait_for_function("window.papac.topDown === true")
     page.wait_for_timeout(200)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import re
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -185,14 +186,19 @@ def url_from(text: str) -> str | None:
 
 
 def settled_pixel(
-    page: Any, x: float, y: float, want: tuple[int, int, int], timeout: float = 3.0
+    page: Any,
+    x: float,
+    y: float,
+    want: tuple[int, int, int] | Callable[[tuple[int, int, int]], bool],
+    timeout: float = 3.0,
 ) -> tuple[int, int, int]:
-    """The canvas's RGB at (x, y), read until it is close to ``want`` or ``timeout`` (s)
-    passes: the page lowers its drawing resolution when frames are slow, and the frame
-    right after a resize can be blank."""
+    """The canvas's RGB at (x, y), read until it is close to ``want`` (an RGB, or a test
+    of the RGB) or ``timeout`` (s) passes: the page lowers its drawing resolution when
+    frames are slow, and the frame right after a resize can be blank."""
+    ok = want if callable(want) else (lambda rgb: close_to(rgb, want))
     got = pixel(page, x, y)
     t_end = time.monotonic() + timeout
-    while not close_to(got, want) and time.monotonic() < t_end:
+    while not ok(got) and time.monotonic() < t_end:
         page.wait_for_timeout(50)
         got = pixel(page, x, y)
     return got
