@@ -153,3 +153,28 @@ def test_after_a_brake_and_go_the_leash_is_close_for_a_while():
     t = _ticks(loop, int(follow.close_s / PERIOD), t)
     t, after = cap(t, 3)  # no brake since: the leash is back
     assert math.isclose(after, free), after
+
+
+def _lowest_setting_off_toward_the_edge(bridged: bool) -> float:
+    """The lowest y (m) of PAPAc's model hand setting off for the disc from a resting spot
+    3 cm inside its resting region's edge, facing its own edge: eq 6 turns it in an arc."""
+    loop, inp, _ = _loop(bridged=bridged)
+    t = _ticks(loop, 1, loop.model_t)  # seated on side A
+    a = loop.agent
+    a.x, a.y, a.phi = 0.43, 0.08, -math.pi / 2
+    v = inp.view
+    v.trial, v.phase, v.holder = 0, "free", None
+    v.disc_x, v.disc_y = LAYOUT.disc_x, 0.42
+    v.target_x, v.target_y = LAYOUT.target_x, LAYOUT.target_y[2]
+    lowest = math.inf
+    for _ in range(int(1.0 / PERIOD)):
+        t = _ticks(loop, 1, t)
+        lowest = min(lowest, a.y)
+    return lowest
+
+
+def test_a_bridged_hand_setting_off_the_wrong_way_stays_on_the_table():
+    # The bridge refuses setpoints off its workspace (y >= -0.1 m by default), and 0.1 s of
+    # refusals is a watchdog stop: seen in the whole loop with the avatar.
+    assert _lowest_setting_off_toward_the_edge(bridged=False) < -0.02  # the swing, unbridged
+    assert _lowest_setting_off_toward_the_edge(bridged=True) >= 0.0

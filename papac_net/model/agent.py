@@ -176,6 +176,9 @@ class HandAgent:
     passes: int = 0
     gain: float = 1.0  # per-movement C_v multiplier (motor variability)
     submovements: list[SubMovement] = field(default_factory=list)
+    # (x_min, x_max, y_min, y_max) m: the hand stays within it (None: anywhere).  Set with
+    # a motion bridge in the loop, which refuses setpoints off its workspace.
+    table: tuple[float, float, float, float] | None = None
     _held: bool = False
     _side: float = 0.0  # the side to pass the co-actor's hand on (avoid.py); 0: none yet
     _current: SubMovement | None = None
@@ -477,9 +480,18 @@ class HandAgent:
             phi = wrap(phi)
         step_len = v * dt
         c, s = _cos(phi), _sin(phi)
-        self.x = x + step_len * c
-        self.y = y + step_len * s
-        self.vx, self.vy = v * c, v * s
+        nx, ny = x + step_len * c, y + step_len * s
+        tb = self.table
+        if tb is not None and not (tb[0] <= nx <= tb[1] and tb[2] <= ny <= tb[3]):
+            # Eq 6 turns a hand setting off the wrong way in an arc, which from a resting
+            # spot near the edge runs off the table; a bridge refuses such setpoints, and
+            # 0.1 s of refusals is a watchdog stop.  The hand slides along the edge instead.
+            nx = tb[0] if nx < tb[0] else tb[1] if nx > tb[1] else nx
+            ny = tb[2] if ny < tb[2] else tb[3] if ny > tb[3] else ny
+            self.vx, self.vy = (nx - x) / dt, (ny - y) / dt
+        else:
+            self.vx, self.vy = v * c, v * s
+        self.x, self.y = nx, ny
         self.phi, self.phi_dot, self.v, self.v_dot = phi, phi_dot, v, v_dot
 
         # Pass release: lift the hand near the pass location; stay lifted until clear.

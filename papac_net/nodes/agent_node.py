@@ -25,6 +25,9 @@ the latest inputs, ``hand/<id>/actual`` while nothing else moves the hand, and
   bridge's ``workspace_brakes`` counter moving on twice within ``follow.close_s``) the
   leash is ``follow.close_leash`` for ``follow.close_s``, so the arm sets off again close
   behind the model.
+- ``--bridged``: the model's hand stays on the table (``HandAgent.table``), where the
+  bridge's workspace is: a setpoint off it is refused, and refusals for 0.1 s are a
+  watchdog stop.
 - ``--bridged`` and the bridge's state fresh: the model avoids the co-actor's moving hand
   and keeps the separation above the bridge's S_p itself (``Perception.avoid``,
   papac_net/model/avoid.py and margin.py), so the bridge's slowed band and stops are a
@@ -197,6 +200,8 @@ class AgentLoop:
         self.next_state = 0.0
         self.lock = threading.Lock()
         self.bridged = bridged
+        if bridged:  # the bridge refuses setpoints off its workspace: keep the hand on the table
+            agent.table = (-0.5 * layout.length, 0.5 * layout.length, 0.0, layout.width)
         self.relocating = False  # a side change: the bridge is moving the hand to the new side
         self.relocations_seen = 0  # the bridge's relocations counter at the side change
         self.last_tick = self.model_t
