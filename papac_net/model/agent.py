@@ -489,6 +489,7 @@ class HandAgent:
             nx = tb[0] if nx < tb[0] else tb[1] if nx > tb[1] else nx
             ny = tb[2] if ny < tb[2] else tb[3] if ny > tb[3] else ny
             self.vx, self.vy = (nx - x) / dt, (ny - y) / dt
+            step_len = _hypot(nx - x, ny - y)  # the sub-movement's path: where the hand went
         else:
             self.vx, self.vy = v * c, v * s
         self.x, self.y = nx, ny
