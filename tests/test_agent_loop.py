@@ -155,9 +155,10 @@ def test_after_a_brake_and_go_the_leash_is_close_for_a_while():
     assert math.isclose(after, free), after
 
 
-def _lowest_setting_off_toward_the_edge(bridged: bool) -> float:
-    """The lowest y (m) of PAPAc's model hand setting off for the disc from a resting spot
-    3 cm inside its resting region's edge, facing its own edge: eq 6 turns it in an arc."""
+def _setting_off_toward_the_edge(bridged: bool) -> tuple[float, float | None]:
+    """PAPAc's model hand setting off for the disc from a resting spot 3 cm inside its
+    resting region's edge, facing its own edge (eq 6 turns it in an arc): the lowest y (m)
+    it reaches, and when (s) it is within contact of the disc (None: not within 2 s)."""
     loop, inp, _ = _loop(bridged=bridged)
     t = _ticks(loop, 1, loop.model_t)  # seated on side A
     a = loop.agent
@@ -167,14 +168,20 @@ def _lowest_setting_off_toward_the_edge(bridged: bool) -> float:
     v.disc_x, v.disc_y = LAYOUT.disc_x, 0.42
     v.target_x, v.target_y = LAYOUT.target_x, LAYOUT.target_y[2]
     lowest = math.inf
-    for _ in range(int(1.0 / PERIOD)):
+    for k in range(int(2.0 / PERIOD)):
         t = _ticks(loop, 1, t)
         lowest = min(lowest, a.y)
-    return lowest
+        if math.hypot(a.x - v.disc_x, a.y - v.disc_y) < LAYOUT.contact_radius:
+            return lowest, (k + 1) * PERIOD
+    return lowest, None
 
 
 def test_a_bridged_hand_setting_off_the_wrong_way_stays_on_the_table():
     # The bridge refuses setpoints off its workspace (y >= -0.1 m by default), and 0.1 s of
     # refusals is a watchdog stop: seen in the whole loop with the avatar.
-    assert _lowest_setting_off_toward_the_edge(bridged=False) < -0.02  # the swing, unbridged
-    assert _lowest_setting_off_toward_the_edge(bridged=True) >= 0.0
+    lowest, t_free = _setting_off_toward_the_edge(bridged=False)
+    assert lowest < -0.02  # the swing, unbridged
+    lowest, t_kept = _setting_off_toward_the_edge(bridged=True)
+    assert lowest >= 0.0
+    # It slides along the edge, not stuck on it: at the disc as soon as the free swing.
+    assert t_free is not None and t_kept is not None and t_kept <= t_free + 0.05, (t_kept, t_free)
