@@ -16,6 +16,7 @@ and never picks the disc up while a co-actor is present.)
 
 from __future__ import annotations
 
+import bisect
 import csv
 import math
 import threading
@@ -38,6 +39,9 @@ FRESH_WITHIN_S = 0.5  # the first sample -> the agent reports the co-actor fresh
 FRESH_SHARE = 0.99  # of agent states while samples flow
 PARKED_S = 1.0  # at least this long with the disc out and the hand parked on PAPAc's path
 KEEP_OFF_DISC_M = 0.3
+# The agent's --stale is 0.25 s: a state is owed "fresh" only if the test's own sender
+# sent within 0.15 s of it (0.1 s for delivery and the state's own period).
+SENDER_STALL_S = 0.15
 
 
 @dataclass
@@ -110,19 +114,40 @@ def _first_sample_at(wire: Wire) -> float:
     return wire.hand[0][0]
 
 
-def _check_fresh(procs, wire: Wire, first_sample: float, until: float) -> dict:
-    """Freshness within 0.5 s of the first sample, on the test's own arrival clock, and the share while samples flow."""
+def _check_fresh(procs, wire: Wire, first_sample: float, until: float, sent: list[float] | None = None) -> dict:
+    """Freshness within 0.5 s of the first sample, on the test's own arrival clock, and the share while samples flow.
+
+    ``sent``: when the test itself sends the samples, the times it sent them.  A state
+    that follows a stall of the test's own sender (no sample sent for SENDER_STALL_S) is
+    not one "while samples flow", and is left out and counted; a stall anywhere
+    downstream of the sender (the bridge, Zenoh, the agent) still counts against the share.
+    """
     snap = wire.snapshot()
     states = snap["state"]
     fresh = [t for t, s in states if s["coactor_fresh"]]
     assert fresh, "the agent never reported the co-actor fresh (its traceback, if any, is quoted below)"
     lag = fresh[0] - first_sample
     assert lag <= FRESH_WITHIN_S, f"co-actor fresh {lag:.3f} s after the first sample (bound {FRESH_WITHIN_S} s)"
-    during = [s["coactor_fresh"] for t, s in states if fresh[0] <= t <= until]
-    share = sum(during) / len(during)
-    assert len(during) >= 20, f"only {len(during)} agent states while samples flowed"
-    assert share >= FRESH_SHARE, f"co-actor fresh in {share:.1%} of {len(during)} states while samples flowed"
-    return {"lag_s": lag, "states": len(during), "share": share}
+    window = [(t, s["coactor_fresh"]) for t, s in states if fresh[0] <= t <= until]
+    flowing = window if sent is None else [(t, f) for t, f in window if _sent_within(sent, t, SENDER_STALL_S)]
+    assert len(flowing) >= 20, f"only {len(flowing)} agent states while samples flowed (of {len(window)})"
+    share = sum(f for _, f in flowing) / len(flowing)
+    if share < FRESH_SHARE:
+        stale = [round(t - fresh[0], 3) for t, f in flowing if not f]
+        hands = [t for t, _ in snap["hand"] if fresh[0] - 1.0 <= t <= until]
+        gaps = sorted(((round(b - a, 3), round(a - fresh[0], 3)) for a, b in zip(hands, hands[1:])), reverse=True)
+        raise AssertionError(
+            f"co-actor fresh in {share:.1%} of {len(flowing)} states while samples flowed; stale at {stale} s "
+            f"after the first fresh state; the largest gaps (s, at s) between tracker samples the test heard: "
+            f"{gaps[:3]}"
+        )
+    return {"lag_s": lag, "states": len(flowing), "sender_stalled": len(window) - len(flowing), "share": share}
+
+
+def _sent_within(sent: list[float], t: float, within: float) -> bool:
+    """Whether a sample was sent in the ``within`` s before ``t`` (``sent`` ascending)."""
+    i = bisect.bisect_right(sent, t)
+    return i > 0 and t - sent[i - 1] <= within
 
 
 def _geometry(wire: Wire) -> dict[str, Any]:
@@ -291,15 +316,14 @@ def _osc_session(procs, tmp_path, with_velocity: bool) -> None:
         g = _geometry(wire)
         osc = SimpleUDPClient("127.0.0.1", port)
         where = {"p": _on_path(g["me"], g["disc_guess"]), "v": (0.0, 0.0)}
-        sent_first: list[float] = []
+        sent: list[float] = []  # when each sample was sent (monotonic s)
 
         def person() -> None:  # 100 Hz, as a VR engine would stream it
             while not stop.is_set():
                 (x, y), (vx, vy) = where["p"], where["v"]
                 args = [x, y, 0.0, vx, vy, 0.0] if with_velocity else [x, y, 0.0]
-                if not sent_first:
-                    sent_first.append(time.monotonic())
                 osc.send_message(f"/papac/{HUMAN}/hand", args)
+                sent.append(time.monotonic())
                 time.sleep(0.01)
 
         threading.Thread(target=person, daemon=True).start()
@@ -310,7 +334,7 @@ def _osc_session(procs, tmp_path, with_velocity: bool) -> None:
         where["p"] = parked = _on_path(rest, disc)  # now exactly on the straight path
         assert wait_for(lambda: time.monotonic() - t_free >= PARKED_S + 0.2, 5)
         t_move = time.monotonic()
-        _check_fresh(procs, wire, sent_first[0], t_move)
+        _check_fresh(procs, wire, sent[0], t_move, sent)
         prev = parked
         for x, y in _min_jerk(parked, g["far"], 30):  # 0.3 s to the far corner
             where["p"], where["v"] = (x, y), ((x - prev[0]) / 0.01, (y - prev[1]) / 0.01)
@@ -323,7 +347,7 @@ def _osc_session(procs, tmp_path, with_velocity: bool) -> None:
         time.sleep(0.3)
         stop.set()
         t_end = time.monotonic()
-        print(f"{label}:", _check_fresh(procs, wire, sent_first[0], t_end))
+        print(f"{label}:", _check_fresh(procs, wire, sent[0], t_end, sent))
     finally:
         stop.set()
         wire.close()
