@@ -212,3 +212,108 @@ def test_going_round_with_nothing_kept_heads_for_the_goal():
     on = dataclasses.replace(P.agent, avoid=dataclasses.replace(AV, go_round=True, keep=0.0))
     y, closest, t = _crossing_y((-0.6, 0.5), (-0.15, 0.21), on, s_p=0.0)
     assert t is not None
+
+
+def test_a_resting_hand_clears_the_disc_it_passed_for_the_coactor_to_take():
+    # Just released a pass by the co-actor's side: the co-actor (a person keeping its own
+    # clearance from a robot's hand) needs the disc clear of my hand before it takes it.
+    a = HandAgent(P.agent, dt=P.dt)
+    a.seat(Seat("A", (0.3, 0.15), (0.4, 0.2)), place_at_rest=True)
+    a.rest_x, a.rest_y = 0.3, 0.2
+    disc, co = (0.33, 0.3), (0.4, 0.6)
+    per = Perception(disc=Disc.FREE, disc_x=disc[0], disc_y=disc[1], passed_by_me=True, coactor_present=True)
+    per.coactor_known, per.avoid, per.s_p = True, True, 0.16
+    per.co_x, per.co_y = co
+    for _ in range(int(2.0 / P.dt)):
+        a.step(per)
+    assert math.hypot(a.x - disc[0], a.y - disc[1]) >= AV.goal_room - 0.02, (a.x, a.y)
+    assert a.y >= 0.05 - 0.01  # along the resting region's edge, not off it
+    # A disc free but not mine to leave (nobody passed it): no such room is kept.
+    per.passed_by_me = False
+    b = HandAgent(dataclasses.replace(P.agent, decision=dataclasses.replace(P.agent.decision, sigma_s=-5.0)), dt=P.dt)
+    b.seat(Seat("A", (0.3, 0.15), (0.4, 0.2)), place_at_rest=True)
+    b.rest_x, b.rest_y = 0.3, 0.2
+    for _ in range(int(2.0 / P.dt)):
+        b.step(per)
+    assert math.hypot(b.x - 0.3, b.y - 0.2) < 0.02, (b.x, b.y)
+
+
+def _person_passing(co, co_keep_out=None, seconds=4.0):
+    """The simulated person (side B, bridged, no S_p) carrying the disc to its pass location
+    (0.3, 0.15) on PAPAc's side, PAPAc's resting hand at ``co``.  Returns the hand's position
+    when it released the pass (None: not released in ``seconds``)."""
+    a = HandAgent(P.human, dt=P.dt)
+    a.seat(Seat("B", (0.3, 0.686), (0.4, 0.2)), place_at_rest=True)
+    a.x, a.y = -0.3, 0.45
+    a.pass_x, a.pass_y = 0.3, 0.15
+    a.x_p = 1.0  # in the pass mode; the target by PAPAc's edge keeps it there (eq 10)
+    per = Perception(disc=Disc.MINE, target_x=0.6, target_y=0.0836, coactor_present=True, coactor_known=True)
+    per.avoid, per.co_keep_out = True, co_keep_out
+    per.co_x, per.co_y = co
+    for _ in range(int(seconds / P.dt)):
+        a.step(per)
+        if a.releasing:
+            return a.x, a.y
+    return None
+
+
+def test_a_person_kept_off_its_pass_location_by_the_robots_hand_puts_the_disc_down_by_it():
+    pass_at = (0.3, 0.15)
+    # Nobody there: released at the pass location.
+    free = _person_passing(co=(0.3, 0.7))
+    assert free is not None and math.hypot(free[0] - pass_at[0], free[1] - pass_at[1]) <= 0.06, free
+    # PAPAc's resting hand on it: the person stops at its clearance and puts the disc down
+    # there, short of the pass location, instead of waiting for the hand to make room.
+    co = (0.32, 0.12)
+    held = _person_passing(co=co)
+    assert held is not None, "the person waited at the robot's hand with the disc"
+    d_pass = math.hypot(held[0] - pass_at[0], held[1] - pass_at[1])
+    assert 0.06 < d_pass <= P.human.passing.held_release_distance + 1e-9, held
+    assert math.hypot(held[0] - co[0], held[1] - co[1]) >= P.human.avoid.clearance - 0.03, held
+
+
+def test_a_person_puts_no_pass_down_against_the_robots_base():
+    # The robot's base zone covers where the person would stop: no release there (the
+    # arm cannot put its tool down by its own base); the person keeps waiting instead.
+    from papac_net.model.keepout import KeepOut
+
+    co = (0.32, 0.12)
+    held = _person_passing(co=co)
+    assert held is not None
+    base = KeepOut(held[0], held[1], 0.1, 0.0, -1.0)
+    assert _person_passing(co=co, co_keep_out=base, seconds=2.0) is None
+
+
+def _person_resting(off_way, seconds=3.0):
+    """The simulated person resting on side B while PAPAc's hand at (-0.3, 0.5) carries the
+    disc to target 3 (0.6, 0.5852); returns where the person's resting hand settles."""
+    av = dataclasses.replace(P.human.avoid, off_way=off_way)
+    a = HandAgent(dataclasses.replace(P.human, avoid=av), dt=P.dt)
+    a.seat(Seat("B", (0.3, 0.686), (0.4, 0.2)), place_at_rest=True)
+    a.rest_x, a.rest_y = 0.3, 0.65
+    per = Perception(disc=Disc.THEIRS, target_x=0.6, target_y=0.5852, coactor_present=True, coactor_known=True)
+    per.avoid, per.co_x, per.co_y = True, -0.3, 0.5
+    for _ in range(int(seconds / P.dt)):
+        a.step(per)
+    return a.x, a.y
+
+
+def _off_segment(p, a, b):
+    (ax, ay), (bx, by) = a, b
+    sx, sy = bx - ax, by - ay
+    u = max(0.0, min(1.0, ((p[0] - ax) * sx + (p[1] - ay) * sy) / (sx * sx + sy * sy)))
+    return math.hypot(p[0] - ax - u * sx, p[1] - ay - u * sy)
+
+
+def test_a_person_moves_its_resting_hand_out_of_the_robots_way_to_the_target():
+    # The way runs along the person's resting region (y 0.586-0.786): the farthest off it
+    # the region allows is its edge, square to the way from where the hand rested.
+    way = ((-0.3, 0.5), (0.6, 0.5852))
+    x, y = _person_resting(off_way=True)
+    assert abs(y - 0.786) < 0.01 and abs(x - 0.3) < 0.05, (x, y)
+    assert math.hypot(x - 0.6, y - 0.5852) >= P.human.avoid.goal_room - 0.02, (x, y)
+    off = _off_segment((x, y), *way)
+    # Off only the target (PAPAc's own rule): the hand stays nearer the way.
+    x, y = _person_resting(off_way=False)
+    assert math.hypot(x - 0.6, y - 0.5852) >= P.human.avoid.goal_room - 0.02, (x, y)
+    assert _off_segment((x, y), *way) < off - 0.05, (x, y, off)

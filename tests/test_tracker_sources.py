@@ -145,3 +145,24 @@ def test_with_an_arm_at_the_table_the_sim_person_walks_round_and_waits_for_room(
     off = run(WALK_MAX_S - 0.1)
     assert all(s.p[0] > layout.length / 2 for s in off)
     assert run(0.2)[-1].p[0] < layout.length / 2
+
+
+def test_with_an_arm_at_the_table_the_sim_person_keeps_to_the_table_and_knows_the_arms_base():
+    from papac_net.model.keepout import KeepOut
+
+    base = KeepOut(-0.14, 0.26, 0.17, 0.0, -1.0)
+    src = SimHumanSource("human", ModelParams(), Layout(), seed=1, rate_hz=100.0)
+    w = World(phase="free", trial=0, disc_x=-0.6, disc_y=0.5, target_x=0.6, target_y=0.75, agent_present=True)
+    w.sides, w.agent_hand, w.keep_out = {"human": "B", "papac": "A"}, (0.3, 0.15, 0.0, 0.0), base
+    src.poll(1000.0, w)
+    assert src.hand.table is None and src._per.co_keep_out is None  # no bridge: as in papac sim
+    w.bridged = True
+    src.poll(1000.01, w)
+    lay = Layout()
+    assert src.hand.table == (-lay.length / 2, lay.length / 2, 0.0, lay.width)
+    assert src._per.co_keep_out == base
+    # Swinging wide of side B's edge, the hand slides along it instead.
+    src.hand.x, src.hand.y, src.hand.phi, src.hand.v = 0.0, 0.83, 1.57, 1.5
+    for i in range(200):
+        src.poll(1000.02 + 0.001 * i, w)
+        assert 0.0 <= src.hand.y <= lay.width

@@ -19,6 +19,7 @@ from typing import Any
 from bridges.tracker.sources.base import TrackerSource, World
 from papac_net import plugins
 from papac_net.argtypes import identifier
+from papac_net.nodes.agent_node import keep_out_from_wire
 from papac_net.nodes.node import Node, setup_logging
 from papac_net.wire import contract as c
 from papac_net.wire.session import add_zenoh_args
@@ -75,6 +76,11 @@ def run(args: argparse.Namespace) -> int:
 
     def on_bridge(key: str, msg: Any) -> None:
         nonlocal bridge_seen
+        try:
+            world.keep_out = keep_out_from_wire(msg.keep_out)
+        except ValueError as e:  # well-formed on the wire but not a zone (e.g. a zero tail)
+            node.inbox.reject(c.Kind.BRIDGE_STATE, key, str(e))
+            return
         bridge_seen = time.monotonic()
 
     node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state, waits_for="the task's state")

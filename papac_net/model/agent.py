@@ -73,6 +73,38 @@ def _push_above(
     return gx, gy
 
 
+def _push_off_way(
+    gx: float, gy: float, ax: float, ay: float, bx: float, by: float, room: float, edge: float, low: bool
+) -> tuple[float, float]:  # fmt: skip
+    """(gx, gy) pushed out to ``room`` (m) from the segment (ax, ay) -> (bx, by), square to
+    it toward the line y = ``edge`` (m; ``low``: the table side is y >= edge), and no
+    further than that line: as far off the way as the resting region allows.
+
+    Toward the edge, not radially and not along it: a hand beside a target by its own
+    edge is not sent across the table, nor along the way toward the disc."""
+    sx, sy = bx - ax, by - ay
+    L = _sqrt(sx * sx + sy * sy)
+    if L < 1e-9:
+        return gx, gy
+    nx, ny = -sy / L, sx / L
+    if (ny > 0.0) == low:  # the normal pointing at my edge
+        nx, ny = -nx, -ny
+    u = ((gx - ax) * sx + (gy - ay) * sy) / (L * L)
+    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+    h = (gx - ax - u * sx) * nx + (gy - ay - u * sy) * ny  # m: how far to my edge's side of the way
+    if h < room:
+        f = room - h
+        if ny != 0.0 and ((gy + ny * f < edge) if low else (gy + ny * f > edge)):
+            f = (edge - gy) / ny  # as far as the edge; (gy already past it: f < 0, back onto it)
+        gx, gy = gx + nx * f, gy + ny * f
+    return gx, gy
+
+
+def _clear_of(ko: KeepOut | None, x: float, y: float, margin: float) -> bool:
+    """Whether (x, y) m lies more than ``margin`` (m) outside the zone ``ko`` (True: no zone)."""
+    return ko is None or _hypot(x - ko.cx, y - ko.cy) > ko.radius + margin
+
+
 def _push(gx: float, gy: float, ox: float, oy: float, room: float) -> tuple[float, float]:
     """The point (gx, gy) pushed radially out to ``room`` (m) from (ox, oy) if nearer."""
     rx, ry = gx - ox, gy - oy
@@ -103,6 +135,7 @@ class Perception:
     co_vy: float = 0.0
     held: bool = False  # the motion bridge is holding my hand back (stopped or lagging)
     keep_out: KeepOut | None = None  # where my own hand cannot go (an arm's base): go round it
+    co_keep_out: KeepOut | None = None  # the co-actor's, a robot arm's base: no pass is put down by it
     # A motion bridge is in the loop: avoid the co-actor's moving hand (avoid.py) and keep
     # a separation (margin.py), to the bridge's S_p (m) if known (nan: own clearance).
     avoid: bool = False
@@ -340,16 +373,27 @@ class HandAgent:
 
     def _bridged_rest(self, gx: float, gy: float, per: Perception, room: float) -> tuple[float, float]:
         """The resting spot (m) with a motion bridge in the loop: ``avoid.goal_room`` (m)
-        from the target while the co-actor carries the disc (it needs the way there
-        clear), then ``room`` (m) from the co-actor's hand, never nearer my own edge than
-        my resting region (sliding along it instead)."""
+        from where the co-actor is going, the target while it carries the disc and the
+        disc I passed it (it needs the way there clear), then ``room`` (m) from the
+        co-actor's hand, never nearer my own edge than my resting region (sliding along
+        it instead)."""
         s = self.seat_
         if s is None:
             return _push(gx, gy, per.co_x, per.co_y, room)
         edge = s.rest_centre[1] + (-0.5 if s.side == "A" else 0.5) * s.rest_size[1]
-        goal_room = self.params.avoid.goal_room
-        if per.disc == _THEIRS and goal_room:
+        av = self.params.avoid
+        goal_room = av.goal_room
+        if goal_room and per.disc == _THEIRS and av.off_way:
+            # Off the co-actor's way there: a resting hand beside that line slows the
+            # carrier (its S_p) as much as one at the target.
+            gx, gy = _push_off_way(
+                gx, gy, per.co_x, per.co_y, per.target_x, per.target_y, goal_room, edge, s.side == "A"
+            )
             gx, gy = _push_above(gx, gy, per.target_x, per.target_y, goal_room, edge, s.side == "A")
+        elif goal_room and per.disc == _THEIRS:
+            gx, gy = _push_above(gx, gy, per.target_x, per.target_y, goal_room, edge, s.side == "A")
+        elif goal_room and per.disc == _FREE and per.passed_by_me:
+            gx, gy = _push_above(gx, gy, per.disc_x, per.disc_y, goal_room, edge, s.side == "A")
         return _push_above(gx, gy, per.co_x, per.co_y, room, edge, s.side == "A")
 
     def _round_coactor(
@@ -455,12 +499,14 @@ class HandAgent:
                 v_star = cap
         if going_round:  # turn, then go (keepout.turn_slowing)
             v_star *= turn_slowing(e, prm.keep_out.full_speed_angle)
+        waiting = False  # a person held back by its own clearance from the robot's hand
         if avoid:  # keep the separation: the bridge's S_p plus a margin, or my own clearance
             # (PAPAc may go as near as its goal is; a person waits for the robot to make room.)
             goal_xy = (gx, gy) if s_p == s_p else None
             cap = margin_cap(x, y, phi, per.co_x, per.co_y, goal_xy, d_keep, av.tau_m, av.slide)
             if v_star > cap:
                 v_star = cap
+                waiting = goal_xy is None and _clear_of(per.co_keep_out, x, y, prm.keep_out.margin)
         if v_star > per.speed_cap:
             v_star = per.speed_cap
         vdd = -sp.b_v * self.v_dot - sp.k_v * (self.v - v_star)
@@ -498,8 +544,11 @@ class HandAgent:
         # Pass release: lift the hand near the pass location; stay lifted until clear.
         pp = prm.passing
         # Held back short of it (speed and separation monitoring keeps the hands apart, and
-        # the pass location is near the co-actor's hand): release where the hand is.
-        reach = pp.held_release_distance if per.held else pp.release_distance
+        # the pass location is near the co-actor's hand): release where the hand is.  So
+        # does a person kept back by its own clearance from the robot's hand there: it puts
+        # the disc down by the hand it passes to instead of waiting for it to make room
+        # (not against the arm's base, where the arm cannot put its tool down).
+        reach = pp.held_release_distance if per.held or waiting else pp.release_distance
         if self.goal == _PASS and d_g <= reach and not self.releasing:
             self.releasing = True
             self.release_x, self.release_y = x, y

@@ -13,6 +13,7 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Protocol
 
+from papac_net.model.keepout import KeepOut
 from papac_net.task.view import TaskView
 
 Vec3 = tuple[float, float, float]
@@ -35,6 +36,7 @@ class World(TaskView):
     agent_present: bool = False
     # A motion bridge moves the agent's hand (its state is fresh): a robot arm at the table.
     bridged: bool = False
+    keep_out: KeepOut | None = None  # the arm's base, from the bridge's state (None: no body)
 
 
 class TrackerSource(Protocol):

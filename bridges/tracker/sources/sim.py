@@ -15,8 +15,10 @@ still braking on it: the whole loop's only separation violations.
 
 With a motion bridge in the loop (``World.bridged``: the agent's hand is a robot arm's)
 the person avoids that hand as people do a robot's: its own moving-obstacle term and
-clearance (``[human.avoid]``, papac_net/model/avoid.py and margin.py).  Without one (an
-avatar-free demo, ``papac sim``) it moves exactly as before.
+clearance (``[human.avoid]``, papac_net/model/avoid.py and margin.py), keeps its hand on
+the table, and puts no pass down against the arm's base (its keep-out zone, from the
+bridge's state).  Without one (an avatar-free demo, ``papac sim``) it moves exactly as
+before.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ class SimHumanSource:
         self._side: str | None = None
         self._trial = -1
         self._walk: tuple[float, str] | None = None  # (since, to side) while walking round
+        self._table = (-0.5 * layout.length, 0.5 * layout.length, 0.0, layout.width)  # x, y bounds (m)
         self._seat(layout_side="B")
 
     def _seat(self, layout_side: str) -> None:
@@ -87,6 +90,10 @@ class SimHumanSource:
             self.hand.new_trial()
         fill_perception(self._per, self.actor, world, world.agent_hand, present=world.agent_present)
         self._per.avoid = world.bridged  # s_p stays nan: a person keeps its own clearance
+        # Going round a robot's hand, eq 6's arc can swing wide of the table's edge; a person
+        # sliding a disc keeps it on the table (the agent's own hand is bounded the same way).
+        self.hand.table = self._table if world.bridged else None
+        self._per.co_keep_out = world.keep_out if world.bridged else None
         # Catch the model up with the wall clock in fixed steps; never more than 0.1 s at
         # once, so a stalled process resumes instead of fast-forwarding a whole trial.
         steps = min(int((now - self._t) / self.dt), int(0.1 / self.dt))
