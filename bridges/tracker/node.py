@@ -76,12 +76,12 @@ def run(args: argparse.Namespace) -> int:
 
     def on_bridge(key: str, msg: Any) -> None:
         nonlocal bridge_seen
+        bridge_seen = time.monotonic()  # an arm is at the table, whatever its zone says
         try:
             world.keep_out = keep_out_from_wire(msg.keep_out)
         except ValueError as e:  # well-formed on the wire but not a zone (e.g. a zero tail)
+            world.keep_out = None
             node.inbox.reject(c.Kind.BRIDGE_STATE, key, str(e))
-            return
-        bridge_seen = time.monotonic()
 
     node.subscribe(c.Kind.TASK_STATE, c.task_state_key(table), on_state, waits_for="the task's state")
     node.subscribe(c.Kind.HAND_ACTUAL, c.hand_actual_key(table, agent), on_agent_hand)
