@@ -282,6 +282,10 @@ def test_a_person_puts_no_pass_down_against_the_robots_base():
     assert held is not None
     base = KeepOut(held[0], held[1], 0.1, 0.0, -1.0)
     assert _person_passing(co=co, co_keep_out=base, seconds=2.0) is None
+    # Waiting on, it puts the disc down once its hand is clear of the zone and its margin.
+    later = _person_passing(co=co, co_keep_out=base, seconds=4.0)
+    assert later is not None, "the person never put the disc down"
+    assert math.hypot(later[0] - base.cx, later[1] - base.cy) > base.radius + P.human.keep_out.margin, later
 
 
 def _person_resting(off_way, seconds=3.0):

@@ -159,7 +159,7 @@ def test_with_an_arm_at_the_table_the_sim_person_keeps_to_the_table_and_knows_th
     w.bridged = True
     src.poll(1000.01, w)
     lay = Layout()
-    assert src.hand.table == (-lay.length / 2, lay.length / 2, 0.0, lay.width)
+    assert src.hand.table == (-0.825, 0.825, 0.0, 0.836) == lay.bounds
     assert src._per.co_keep_out == base
     # Swinging wide of side B's edge, the hand slides along it instead.
     src.hand.x, src.hand.y, src.hand.phi, src.hand.v = 0.0, 0.83, 1.57, 1.5

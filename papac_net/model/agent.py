@@ -383,14 +383,11 @@ class HandAgent:
         edge = s.rest_centre[1] + (-0.5 if s.side == "A" else 0.5) * s.rest_size[1]
         av = self.params.avoid
         goal_room = av.goal_room
-        if goal_room and per.disc == _THEIRS and av.off_way:
-            # Off the co-actor's way there: a resting hand beside that line slows the
-            # carrier (its S_p) as much as one at the target.
-            gx, gy = _push_off_way(
-                gx, gy, per.co_x, per.co_y, per.target_x, per.target_y, goal_room, edge, s.side == "A"
-            )
-            gx, gy = _push_above(gx, gy, per.target_x, per.target_y, goal_room, edge, s.side == "A")
-        elif goal_room and per.disc == _THEIRS:
+        if goal_room and per.disc == _THEIRS:
+            if av.off_way:  # off its way there too: a hand beside it slows the carrier as one at the target
+                gx, gy = _push_off_way(
+                    gx, gy, per.co_x, per.co_y, per.target_x, per.target_y, goal_room, edge, s.side == "A"
+                )
             gx, gy = _push_above(gx, gy, per.target_x, per.target_y, goal_room, edge, s.side == "A")
         elif goal_room and per.disc == _FREE and per.passed_by_me:
             gx, gy = _push_above(gx, gy, per.disc_x, per.disc_y, goal_room, edge, s.side == "A")

@@ -201,7 +201,7 @@ class AgentLoop:
         self.lock = threading.Lock()
         self.bridged = bridged
         if bridged:  # the bridge refuses setpoints off its workspace: keep the hand on the table
-            agent.table = (-0.5 * layout.length, 0.5 * layout.length, 0.0, layout.width)
+            agent.table = layout.bounds
         self.relocating = False  # a side change: the bridge is moving the hand to the new side
         self.relocations_seen = 0  # the bridge's relocations counter at the side change
         self.last_tick = self.model_t

@@ -104,6 +104,11 @@ class Layout:
         raise ValueError(f"unknown side {name!r}")
 
     @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """The table top (x_min, x_max, y_min, y_max), m, table frame."""
+        return (-0.5 * self.length, 0.5 * self.length, 0.0, self.width)
+
+    @property
     def n_targets(self) -> int:
         """How many targets this layout has (indices ``0 .. n_targets - 1``)."""
         return len(self.target_y)

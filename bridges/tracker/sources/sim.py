@@ -62,7 +62,6 @@ class SimHumanSource:
         self._side: str | None = None
         self._trial = -1
         self._walk: tuple[float, str] | None = None  # (since, to side) while walking round
-        self._table = (-0.5 * layout.length, 0.5 * layout.length, 0.0, layout.width)  # x, y bounds (m)
         self._seat(layout_side="B")
 
     def _seat(self, layout_side: str) -> None:
@@ -92,7 +91,7 @@ class SimHumanSource:
         self._per.avoid = world.bridged  # s_p stays nan: a person keeps its own clearance
         # Going round a robot's hand, eq 6's arc can swing wide of the table's edge; a person
         # sliding a disc keeps it on the table (the agent's own hand is bounded the same way).
-        self.hand.table = self._table if world.bridged else None
+        self.hand.table = self.layout.bounds if world.bridged else None
         self._per.co_keep_out = world.keep_out if world.bridged else None
         # Catch the model up with the wall clock in fixed steps; never more than 0.1 s at
         # once, so a stalled process resumes instead of fast-forwarding a whole trial.
