@@ -291,12 +291,19 @@ def test_a_person_puts_no_pass_down_against_the_robots_base():
 def _person_resting(off_way, seconds=3.0):
     """The simulated person resting on side B while PAPAc's hand at (-0.3, 0.5) carries the
     disc to target 3 (0.6, 0.5852); returns where the person's resting hand settles."""
-    av = dataclasses.replace(P.human.avoid, off_way=off_way)
-    a = HandAgent(dataclasses.replace(P.human, avoid=av), dt=P.dt)
-    a.seat(Seat("B", (0.3, 0.686), (0.4, 0.2)), place_at_rest=True)
-    a.rest_x, a.rest_y = 0.3, 0.65
-    per = Perception(disc=Disc.THEIRS, target_x=0.6, target_y=0.5852, coactor_present=True, coactor_known=True)
-    per.avoid, per.co_x, per.co_y = True, -0.3, 0.5
+    return _resting(P.human, "B", (0.3, 0.65), (-0.3, 0.5), (0.6, 0.5852), off_way, seconds)
+
+
+def _resting(hand, side, rest, co, target, off_way, seconds=3.0):
+    """Where a hand with parameters ``hand``, seated on ``side`` and resting at ``rest``,
+    settles while the co-actor's hand at ``co`` carries the disc to ``target``."""
+    av = dataclasses.replace(hand.avoid, off_way=off_way)
+    a = HandAgent(dataclasses.replace(hand, avoid=av), dt=P.dt)
+    centre = (0.3, 0.686) if side == "B" else (0.3, 0.15)
+    a.seat(Seat(side, centre, (0.4, 0.2)), place_at_rest=True)
+    a.rest_x, a.rest_y = rest
+    per = Perception(disc=Disc.THEIRS, target_x=target[0], target_y=target[1], coactor_present=True)
+    per.coactor_known, per.avoid, per.co_x, per.co_y = True, True, co[0], co[1]
     for _ in range(int(seconds / P.dt)):
         a.step(per)
     return a.x, a.y
@@ -321,3 +328,16 @@ def test_a_person_moves_its_resting_hand_out_of_the_robots_way_to_the_target():
     x, y = _person_resting(off_way=False)
     assert math.hypot(x - 0.6, y - 0.5852) >= P.human.avoid.goal_room - 0.02, (x, y)
     assert _off_segment((x, y), *way) < off - 0.05, (x, y, off)
+
+
+def test_papac_moves_its_resting_hand_out_of_the_persons_way_to_the_target():
+    # The person carries the disc to target 1 (0.6, 0.2508), by PAPAc's resting region on
+    # side A (y 0.05-0.25): PAPAc's resting hand goes to the region's edge, off the way.
+    assert P.agent.avoid.off_way
+    co, target = (-0.3, 0.35), (0.6, 0.2508)
+    x, y = _resting(P.agent, "A", (0.3, 0.17), co, target, off_way=True)
+    assert abs(y - 0.05) < 0.01, (x, y)
+    assert math.hypot(x - target[0], y - target[1]) >= P.agent.avoid.goal_room - 0.02, (x, y)
+    off = _off_segment((x, y), co, target)
+    x, y = _resting(P.agent, "A", (0.3, 0.17), co, target, off_way=False)
+    assert _off_segment((x, y), co, target) < off - 0.05, (x, y, off)

@@ -177,9 +177,9 @@ class AvoidParams:
         "while resting and the co-actor holds the disc, keep the rest goal at least this far from the target (0: off)",
     )
     off_way: bool = param(
-        False,
+        True,
         "",
-        "ours: a person moves its resting hand out of a robot's way, not only off its goal; PAPAc: off (docs/model.md)",
+        "ours: a resting hand moves out of the carrier's way, not only off its goal (docs/model.md)",
         doc="with goal_room: keep the rest goal that far off the co-actor's straight way to the target, not only "
         "off the target",
     )
@@ -351,7 +351,7 @@ def _human_default() -> HandModelParams:
         decision=DecisionParams(noise=0.4),
         passing=PassParams(centre_A=(0.24, 0.62), centre_B=(0.33, 0.18)),
         noise=NoiseParams(delay_s=0.15, heading_noise=1.5, speed_noise=0.3, gain_jitter=0.1),
-        avoid=AvoidParams(go_round=True, off_way=True),
+        avoid=AvoidParams(go_round=True),
         make_room=0.2,
     )
 
