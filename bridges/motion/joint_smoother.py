@@ -75,6 +75,19 @@ itself: a target ahead of it would carry the turn wide, off the table's plane.  
 in docs/fidelity.md (the one-process harness and the whole loop).
 """
 
+TRANSIT_LIFT_M = 0.01
+"""How far above the setpoint (m) the joint target lies while the setpoint moves fast.
+
+Between two joint targets ruckig's path bows off the Cartesian line, and a joint-space
+stop bows more: sliding the disc on the table at 1 m/s, the command dipped 1 cm into
+the table and the stop point past the workspace's floor, so the workspace guard braked
+the arm (the Panda-like arm 32 times in the pace harness's 16 moves).  Carried this
+little above the table the arm clears it, as a hand carrying a disc does; the lift fades
+with the setpoint's speed, so a pick, a place and a hand at rest are on the table
+(docs/safety.md, "The command's height off the table")."""
+TRANSIT_LIFT_S = 0.02
+"""The lift is the setpoint's horizontal speed times this (s), up to ``TRANSIT_LIFT_M``: full from 0.5 m/s."""
+
 PATH_MEMORY = 256
 """Setpoints remembered as waypoints (about 2 s at the agent's 120 Hz); beyond that the oldest are dropped."""
 
@@ -363,6 +376,9 @@ class JointSmoother:
         return path[0][0], (0.0, 0.0, 0.0)
 
     def _track_step(self, tp: Vec3, tv: Vec3, s: float, vmax: tuple[float, ...]) -> MotionState:
+        lift = min(TRANSIT_LIFT_M, math.hypot(tv[0], tv[1]) * TRANSIT_LIFT_S)
+        if lift > 0.0:  # clear of the table while moving (TRANSIT_LIFT_M)
+            tp = (tp[0], tp[1], tp[2] + lift)
         qg, qdg = self._goal(*self._lead(tp, tv))
         jl = self._jl
         # One factor for the whole target velocity keeps its direction (the IK's path);

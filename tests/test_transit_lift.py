@@ -1,0 +1,48 @@
+"""Joint targets carried clear of the table while the setpoint moves (``joint_smoother.TRANSIT_LIFT_M``).
+
+PAPAc slides the disc on the table.  Between joint targets ruckig's path bows off the
+Cartesian line, so an arm following setpoints on the table's plane dips into it, and the
+workspace guard brakes it when its stop point would end past the floor.  Through the
+agent node's period, the real ``BridgeCore`` and the simulated arms, in one process
+(``pace.reach_and_carry``), as in ``test_lookahead.py``.
+"""
+
+import bisect
+
+import pytest
+
+from bridges.motion import joint_smoother
+from bridges.motion.drivers.sim_arm import SimArm
+from bridges.motion.drivers.sim_panda import SimPanda
+from bridges.motion.pace import reach_and_carry
+
+
+def _z_at(path, t):
+    times = [p[0] for p in path]
+    return path[min(bisect.bisect_left(times, t), len(path) - 1)][3]
+
+
+@pytest.mark.parametrize(
+    "arm_cls, disc_y, target",
+    [
+        # Measured: 2 brakes and 1 cm into the table without the lift, reach and carry
+        # 1.66 + 2.14 s; none with it, 1.2 mm deep, 1.48 + 1.99 s (Panda).  UR5e: 1.46 +
+        # 2.58 s, 2 brakes, against 1.48 + 2.06 s; the tool at most 1.5 cm up.
+        (SimPanda, 0.2787, 0),
+        (SimArm, 0.5573, 0),
+    ],
+)
+def test_a_moving_arm_is_carried_clear_of_the_table_and_not_braked_at_its_floor(monkeypatch, arm_cls, disc_y, target):
+    lift = joint_smoother.TRANSIT_LIFT_M
+    lifted = reach_and_carry(arm_cls, disc_y, target)
+    monkeypatch.setattr(joint_smoother, "TRANSIT_LIFT_M", 0.0)
+    flat = reach_and_carry(arm_cls, disc_y, target)
+    figures = (lifted[:5], flat[:5])  # (the paths, too long to print)
+    assert None not in lifted[:2] and None not in flat[:2], figures
+    assert flat.brakes >= 1 and flat.lowest_z_m < -0.005, figures  # what the lift is for
+    assert lifted.brakes == 0 and lifted.lowest_z_m > -0.002, figures
+    assert lifted.reach_s + lifted.carry_s < flat.reach_s + flat.carry_s - 0.1, figures
+    # Off the table by no more than the lift, and on it where the disc is picked and placed.
+    assert max(p[3] for p in lifted.path) <= lift + 0.006, figures
+    end = lifted.reach_s + lifted.carry_s
+    assert _z_at(lifted.path, lifted.reach_s) < 0.008 and _z_at(lifted.path, end) < 0.008, figures
