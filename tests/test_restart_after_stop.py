@@ -39,19 +39,16 @@ def _carry(follow, seconds: float = 4.0):
 def test_after_a_brake_and_go_the_model_keeps_close_to_the_arm_and_the_carry_ends(monkeypatch):
     follow = P.agent.follow
     assert 0.0 < follow.close_leash < follow.leash and follow.close_s > 0.0
-    # The bridge's joint targets at the IK goal itself and on the table's plane, as they
-    # were before the look-ahead and the lift.
+    # The bridge's joint targets at the IK goal itself, as they were before the look-ahead.
     monkeypatch.setattr(joint_smoother, "LOOKAHEAD_S", 0.0)
-    lift = joint_smoother.TRANSIT_LIFT_M
-    monkeypatch.setattr(joint_smoother, "TRANSIT_LIFT_M", 0.0)
-    # Control: the same node without the close leash brakes and goes for the whole time.
-    t_off, brakes_off, _ = _carry(dataclasses.replace(follow, close_leash=0.0))
-    assert t_off is None and brakes_off >= 5, (t_off, brakes_off)
-    # Carried clear of the table, the same arm brakes once and places the disc.
-    monkeypatch.setattr(joint_smoother, "TRANSIT_LIFT_M", lift)
+    # Carried clear of the table, the arm brakes once and places the disc without the close leash.
     t_lift, brakes_lift, _ = _carry(dataclasses.replace(follow, close_leash=0.0))
     assert t_lift is not None and t_lift < 1.5 and brakes_lift <= 1, (t_lift, brakes_lift)
+    # And on the table's plane, as before the lift.  Control: the same node without the
+    # close leash brakes and goes for the whole time.
     monkeypatch.setattr(joint_smoother, "TRANSIT_LIFT_M", 0.0)
+    t_off, brakes_off, _ = _carry(dataclasses.replace(follow, close_leash=0.0))
+    assert t_off is None and brakes_off >= 5, (t_off, brakes_off)
     # With it the arm, braked twice at the start, sets off close behind the model and
     # places the disc.
     t_on, brakes_on, stops_on = _carry(follow)
