@@ -21,6 +21,7 @@ def test_shipped_motion_toml_is_the_defaults():
         ("[separation]\nintrusion_distance_m = -0.1\n", "separation"),
         ("[bridge]\nrate_hz = 5.0\n", "rate_hz"),
         ("[bridge]\nbogus = 1\n", "bridge.bogus"),
+        ("[bridge]\ntransit_lift_m = 0.05\n", "transit_lift_m"),
     ],
 )
 def test_bad_motion_config_names_the_key(tmp_path, text, key):

@@ -12,12 +12,13 @@ guard brakes, and the restart does the same: brake and go, the disc never placed
 Three answers, each enough alone: the node's close leash for a while after a brake and go
 (``follow.close_leash``), the bridge's joint targets a moment ahead of the IK goal
 (``joint_smoother.LOOKAHEAD_S``), with which the late start does not happen at all, and
-the joint targets carried clear of the table while moving (``joint_smoother.TRANSIT_LIFT_M``).
+the joint targets carried clear of the table while moving (the bridge's ``transit_lift_m``).
 """
 
 import dataclasses
 
 from bridges.motion import joint_smoother
+from bridges.motion.bridge import BridgeConfig
 from bridges.motion.drivers.sim_panda import SimPanda
 from bridges.motion.pace import reach_and_carry
 from papac_net.model import ModelParams
@@ -27,11 +28,13 @@ HOLDING_AT = (0.42, 0.197)  # m, table frame: where the arm stands holding the d
 NEAREST_TARGET = 0  # (0.6, 0.0836), layout.toml
 
 
-def _carry(follow, seconds: float = 4.0):
-    """(carry s or None, workspace brakes, bridge stops seen) with the node's ``follow`` parameters."""
+def _carry(follow, seconds: float = 4.0, lift: bool = True):
+    """(carry s or None, workspace brakes, bridge stops seen) with the node's ``follow``
+    parameters; ``lift`` False: the bridge's joint targets on the table's plane."""
+    bridge = BridgeConfig(require_human=False, **({} if lift else {"transit_lift_m": 0.0}))
     run = reach_and_carry(
         SimPanda, 0.0, NEAREST_TARGET, seconds=seconds, holding_at=HOLDING_AT,
-        agent=dataclasses.replace(P.agent, follow=follow),
+        agent=dataclasses.replace(P.agent, follow=follow), bridge=bridge,
     )  # fmt: skip
     return run.carry_s, run.brakes, run.stops
 
@@ -46,12 +49,11 @@ def test_after_a_brake_and_go_the_model_keeps_close_to_the_arm_and_the_carry_end
     assert t_lift is not None and t_lift < 1.5 and brakes_lift <= 1, (t_lift, brakes_lift)
     # And on the table's plane, as before the lift.  Control: the same node without the
     # close leash brakes and goes for the whole time.
-    monkeypatch.setattr(joint_smoother, "TRANSIT_LIFT_M", 0.0)
-    t_off, brakes_off, _ = _carry(dataclasses.replace(follow, close_leash=0.0))
+    t_off, brakes_off, _ = _carry(dataclasses.replace(follow, close_leash=0.0), lift=False)
     assert t_off is None and brakes_off >= 5, (t_off, brakes_off)
     # With it the arm, braked twice at the start, sets off close behind the model and
     # places the disc.
-    t_on, brakes_on, stops_on = _carry(follow)
+    t_on, brakes_on, stops_on = _carry(follow, lift=False)
     assert t_on is not None and t_on < 2.5, (t_on, brakes_on)
     assert 2 <= brakes_on <= 3 and stops_on <= 3, (stops_on, brakes_on)
 

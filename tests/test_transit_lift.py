@@ -1,4 +1,4 @@
-"""Joint targets carried clear of the table while the setpoint moves (``joint_smoother.TRANSIT_LIFT_M``).
+"""Joint targets carried clear of the table while the setpoint moves (the bridge's ``transit_lift_m``).
 
 PAPAc slides the disc on the table.  Between joint targets ruckig's path bows off the
 Cartesian line, so an arm following setpoints on the table's plane dips into it, and the
@@ -8,12 +8,14 @@ agent node's period, the real ``BridgeCore`` and the simulated arms, in one proc
 """
 
 import bisect
+import math
 
 import pytest
 
-from bridges.motion import joint_smoother
+from bridges.motion.bridge import BridgeConfig
 from bridges.motion.drivers.sim_arm import SimArm
 from bridges.motion.drivers.sim_panda import SimPanda
+from bridges.motion.joint_smoother import JointSmoother
 from bridges.motion.pace import reach_and_carry
 
 
@@ -32,11 +34,11 @@ def _z_at(path, t):
         (SimArm, 0.5573, 0),
     ],
 )
-def test_a_moving_arm_is_carried_clear_of_the_table_and_not_braked_at_its_floor(monkeypatch, arm_cls, disc_y, target):
-    lift = joint_smoother.TRANSIT_LIFT_M
+def test_a_moving_arm_is_carried_clear_of_the_table_and_not_braked_at_its_floor(arm_cls, disc_y, target):
+    lift = BridgeConfig().transit_lift_m
+    assert lift > 0.0
     lifted = reach_and_carry(arm_cls, disc_y, target)
-    monkeypatch.setattr(joint_smoother, "TRANSIT_LIFT_M", 0.0)
-    flat = reach_and_carry(arm_cls, disc_y, target)
+    flat = reach_and_carry(arm_cls, disc_y, target, bridge=BridgeConfig(require_human=False, transit_lift_m=0.0))
     figures = (lifted[:5], flat[:5])  # (the paths, too long to print)
     assert None not in lifted[:2] and None not in flat[:2], figures
     assert flat.brakes >= 1 and flat.lowest_z_m < -0.005, figures  # what the lift is for
@@ -46,3 +48,9 @@ def test_a_moving_arm_is_carried_clear_of_the_table_and_not_braked_at_its_floor(
     assert max(p[3] for p in lifted.path) <= lift + 0.006, figures
     end = lifted.reach_s + lifted.carry_s
     assert _z_at(lifted.path, lifted.reach_s) < 0.008 and _z_at(lifted.path, end) < 0.008, figures
+
+
+@pytest.mark.parametrize("lift", [(-0.01, 0.02), (0.01, math.nan), (0.01,)])
+def test_a_bad_lift_is_refused(lift):
+    with pytest.raises(ValueError, match="lift"):
+        JointSmoother(SimArm("A"), lift=lift)

@@ -135,6 +135,22 @@ class BridgeConfig:
         "with joint-space smoothing, a stop may end this far outside the workspace before the workspace guard"
         " brakes: a joint-space stop's tool path bows off the straight line by millimetres",
     )
+    transit_lift_m: float = param(
+        0.01,
+        "m",
+        "measured: the pace harness's 16 moves, workspace brakes 36 -> 0 on both arms (docs/safety.md)",
+        "[0, 0.03]",
+        "with joint-space smoothing, the joint target lies up to this far above a setpoint moving at speed, so"
+        " the arm's joint-space path clears the table (0: on the table)",
+    )
+    transit_lift_s: float = param(
+        0.02,
+        "s",
+        "measured with transit_lift_m: full lift from 0.5 m/s (docs/safety.md)",
+        "[0, 1]",
+        "the lift is the setpoint's horizontal speed times this, up to transit_lift_m; a pick, a place and a"
+        " hand at rest are on the table",
+    )
     require_human: bool = param(
         True, "", "deployment", "any", "false: solo mode, track without SSM until a human sample first arrives"
     )
@@ -215,7 +231,7 @@ class BridgeCore:
         self._cfg = cfg
         self._smoother: Smoother | JointSmoother
         if arm is not None:
-            self._smoother = JointSmoother(arm, dt)
+            self._smoother = JointSmoother(arm, dt, lift=(cfg.transit_lift_m, cfg.transit_lift_s))
             p0 = self._smoother.state.p
         else:
             self._smoother = Smoother(limits, dt)

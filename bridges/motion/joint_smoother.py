@@ -76,7 +76,8 @@ in docs/fidelity.md (the one-process harness and the whole loop).
 """
 
 TRANSIT_LIFT_M = 0.01
-"""How far above the setpoint (m) the joint target lies while the setpoint moves fast.
+"""How far above the setpoint (m) the joint target lies while the setpoint moves fast, by
+default (``lift``; the bridge's ``transit_lift_m``).
 
 Between two joint targets ruckig's path bows off the Cartesian line, and a joint-space
 stop bows more: sliding the disc on the table at 1 m/s, the command dipped 1 cm into
@@ -86,7 +87,8 @@ little above the table the arm clears it, as a hand carrying a disc does; the li
 with the setpoint's speed, so a pick, a place and a hand at rest are on the table
 (docs/safety.md, "The command's height off the table")."""
 TRANSIT_LIFT_S = 0.02
-"""The lift is the setpoint's horizontal speed times this (s), up to ``TRANSIT_LIFT_M``: full from 0.5 m/s."""
+"""The lift is the setpoint's horizontal speed times this (s), up to ``TRANSIT_LIFT_M``: full from 0.5 m/s
+(the bridge's ``transit_lift_s``)."""
 
 PATH_MEMORY = 256
 """Setpoints remembered as waypoints (about 2 s at the agent's 120 Hz); beyond that the oldest are dropped."""
@@ -116,12 +118,22 @@ class JointSmoother:
 
     ``arm``: the joint-space driver (its kinematics and ``joint_limits``); ``dt``: the
     control period (s); ``q0``: the starting joint positions (rad, at rest), default the
-    arm's measured ``joints()``.
+    arm's measured ``joints()``; ``lift``: the transit lift, (at most m, s of the setpoint's
+    horizontal speed), ``TRANSIT_LIFT_M`` and ``TRANSIT_LIFT_S`` by default.
     """
 
-    def __init__(self, arm: JointDriver, dt: float = 0.001, q0: Sequence[float] | None = None) -> None:
+    def __init__(
+        self,
+        arm: JointDriver,
+        dt: float = 0.001,
+        q0: Sequence[float] | None = None,
+        lift: tuple[float, float] = (TRANSIT_LIFT_M, TRANSIT_LIFT_S),
+    ) -> None:
         if not (math.isfinite(dt) and 0.0 < dt <= 0.1):
             raise ValueError(f"dt must be in (0, 0.1] s, got {dt!r}")
+        if len(lift) != 2 or not all(math.isfinite(x) and x >= 0.0 for x in lift):
+            raise ValueError(f"lift must be two finite numbers >= 0 (m, s), got {lift!r}")
+        self._lift_m, self._lift_s = float(lift[0]), float(lift[1])
         self._arm = arm
         self._jl: JointLimits = arm.joint_limits
         self._n = self._jl.dof
@@ -376,7 +388,7 @@ class JointSmoother:
         return path[0][0], (0.0, 0.0, 0.0)
 
     def _track_step(self, tp: Vec3, tv: Vec3, s: float, vmax: tuple[float, ...]) -> MotionState:
-        lift = min(TRANSIT_LIFT_M, math.hypot(tv[0], tv[1]) * TRANSIT_LIFT_S)
+        lift = min(self._lift_m, math.hypot(tv[0], tv[1]) * self._lift_s)
         if lift > 0.0:  # clear of the table while moving (TRANSIT_LIFT_M)
             tp = (tp[0], tp[1], tp[2] + lift)
         qg, qdg = self._goal(*self._lead(tp, tv))

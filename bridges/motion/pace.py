@@ -66,10 +66,10 @@ class AloneRun(NamedTuple):
 class _ArmHand:
     """The simulated arm behind the bridge core, driven one agent period at a time."""
 
-    def __init__(self, arm_cls: Any, start: tuple[float, float, float]) -> None:
+    def __init__(self, arm_cls: Any, start: tuple[float, float, float], cfg: BridgeConfig | None = None) -> None:
         self.arm = arm_cls("A", start=start)
         self.arm.start()
-        cfg = BridgeConfig(require_human=False)
+        cfg = BridgeConfig(require_human=False) if cfg is None else cfg
         self.core = BridgeCore(MotionLimits(), SeparationConfig(), cfg, self.arm.actual(), arm=self.arm)
         self.keep_out = self.arm.keep_out
         self.mode, self.held, self.lowest_z = "tracking", False, 0.0
@@ -190,16 +190,19 @@ def reach_and_carry(
     *,
     holding_at: tuple[float, float] | None = None,
     agent: Any = None,
+    bridge: BridgeConfig | None = None,
 ) -> AloneRun:
     """PAPAc on the simulated arm ``arm_cls`` behind the bridge core, on side A: from its
     rest to the disc at ``disc_y`` (m), then to target ``target`` (an index).
 
     ``rest``: where the hand starts (x, y m; default the resting region's centre);
     ``holding_at``: start there holding the disc instead (``disc_y`` is then unused);
-    ``agent``: the ``AgentParams`` (default the model's).  The node leashes the model to
+    ``agent``: the ``AgentParams`` (default the model's); ``bridge``: the bridge core's
+    configuration (default: the shipped one, in solo mode).  The node leashes the model to
     the arm's measured hand, as in the whole loop."""
     start = _start(holding_at or rest)
-    return _run(_ArmHand(arm_cls, start), disc_y, target, start, holding_at is not None, agent, True, seconds)
+    hand = _ArmHand(arm_cls, start, bridge)
+    return _run(hand, disc_y, target, start, holding_at is not None, agent, True, seconds)
 
 
 def model_reach_and_carry(
