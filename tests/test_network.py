@@ -141,7 +141,7 @@ def test_hostile_flood_on_every_subscribed_key_is_survived_counted_and_traceback
         c.task_state_key(table): ("task_state", ("agent", "tracker", "bridge")),
         c.tracker_hand_key(table, "human"): ("tracker_hand", ("task", "agent", "bridge")),
         c.hand_actual_key(table, "papac"): ("hand_actual", ("task", "tracker", "agent")),
-        c.bridge_state_key(table, "papac"): ("bridge_state", ("agent",)),
+        c.bridge_state_key(table, "papac"): ("bridge_state", ("agent", "tracker")),
         c.agent_setpoint_key(table, "papac"): ("agent_setpoint", ("bridge",)),
     }
     status_keys = {
@@ -193,6 +193,15 @@ def test_hostile_flood_on_every_subscribed_key_is_survived_counted_and_traceback
                     lo,
                 )
                 assert counted(node)[key] <= hi, (node, key, counted(node)[key], hi)
+        # A zone that decodes but is no zone (a zero tail) is refused, on top of the
+        # malformed payloads, by both nodes that steer by the arm's base, with the same checks:
+        # the two counts agree.
+        key = c.bridge_state_key(table, "papac")
+
+        def both() -> tuple[int, int]:
+            return counted("agent").get(key, 0), counted("tracker").get(key, 0)
+
+        assert wait_for(lambda: both()[0] == both()[1] >= rounds * (len(bad[key]) + 1), 5), both()
         # And each says how many of its callbacks raised on input that passed decoding.
         for node, key in status_keys.items():
             errors = status[key].get("errors")
