@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bridges.motion.drivers.base import JointDriver, JointLimits
-from bridges.motion.joint_smoother import JointSmoother
+from bridges.motion.joint_smoother import TRANSIT_LIFT_M, TRANSIT_LIFT_S, JointSmoother
 from bridges.motion.limits import MotionLimits
 from bridges.motion.separation import HumanVelocityFilter, SeparationConfig, SeparationMonitor, SsmState
 from bridges.motion.smoother import Smoother
@@ -136,7 +136,7 @@ class BridgeConfig:
         " brakes: a joint-space stop's tool path bows off the straight line by millimetres",
     )
     transit_lift_m: float = param(
-        0.01,
+        TRANSIT_LIFT_M,
         "m",
         "measured: the pace harness's 16 moves, workspace brakes 36 -> 0 on both arms (docs/safety.md)",
         "[0, 0.03]",
@@ -144,7 +144,7 @@ class BridgeConfig:
         " the arm's joint-space path clears the table (0: on the table)",
     )
     transit_lift_s: float = param(
-        0.02,
+        TRANSIT_LIFT_S,
         "s",
         "measured with transit_lift_m: full lift from 0.5 m/s (docs/safety.md)",
         "[0, 1]",
