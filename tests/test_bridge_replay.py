@@ -42,13 +42,13 @@ def test_a_replay_reproduces_the_recorded_commands(recording):
     assert {r["side"] for r in trials} == {"A", "B"}, trials  # the sides switch after two trials
     assert all(r["deviation_p50_m"] < 0.02 for r in trials), trials
     assert statistics.median(r["deviation_p50_m"] for r in trials) < 0.005, trials
-    held = [r for r in trials if r["held_height_max_m"] == r["held_height_max_m"]]
+    held = [r for r in trials if r["held_height_max_m"] is not None]
     assert held, trials  # PAPAc carried in at least one of them
     assert all(abs(r["held_height_p50_m"] - r["recorded_held_height_p50_m"]) < 0.002 for r in held), held
     assert statistics.median(abs(r["held_height_max_m"] - r["recorded_held_height_max_m"]) for r in held) < 0.003, held
-    # One trial alone gives the same line (compared as text: a trial PAPAc held nothing in has NaNs).
+    # One trial alone gives the same line.
     rc, again, err = _replay(recording, "--trial", trials[-1]["trial"])
-    assert rc == 0 and json.dumps(again[0]) == json.dumps(trials[-1]), (again, err)
+    assert rc == 0 and again[0] == trials[-1], (again, err)
 
 
 def test_the_replayed_bridge_is_configured_from_its_toml(recording, tmp_path):
@@ -59,7 +59,7 @@ def test_the_replayed_bridge_is_configured_from_its_toml(recording, tmp_path):
     assert rc == 0, err
     up = {r["trial"]: r["held_height_p50_m"] for r in lifted[:-1]}
     down = {r["trial"]: r["held_height_p50_m"] for r in level[:-1]}
-    both = [t for t in up if t in down and up[t] == up[t] and down[t] == down[t]]
+    both = [t for t in up if up[t] is not None and down.get(t) is not None]
     assert both, (lifted, level)
     # The lift carries a held disc about 1 cm up; without it the tool slides on the table.
     assert all(up[t] > 0.007 and down[t] < 0.003 for t in both), (up, down)
@@ -76,3 +76,5 @@ def test_bad_input_is_refused_with_a_reason(tmp_path, recording):
     assert rc == 2 and rows == [] and "transit_lift_m" in err, err
     rc, rows, err = _replay(recording, "--trial", 999)
     assert rc == 1 and rows == [] and "no trial" in err, err
+    rc, rows, err = _replay(recording, "--arm", "kuka")
+    assert rc == 2 and rows == [] and "--arm kuka" in err, err

@@ -65,7 +65,8 @@ class TrialReplay:
 
     ``deviation_*_m``: distance between the replayed and the recorded tool point at the
     recorded commands' times; ``held_height_*_m``: the tool's median and highest z while
-    the agent held the disc with its setpoint on the table (m; NaN when it held none);
+    the agent held the disc with its setpoint on the table (m; NaN, printed as null, when
+    it held none);
     ``lowest_z_m``: the lowest commanded z; the bridge's protective stops and workspace
     brakes in the replay (after the starting stop's release)."""
 
@@ -251,9 +252,11 @@ def _recorded_held(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Replay a recording's trials through the bridge and a simulated arm; one JSON line a trial, then totals."""
+    from bridges.motion.drivers.base import DriverError
     from bridges.motion.node import make_driver
     from papac_net.argtypes import identifier, input_file
     from papac_net.config import ConfigError, load_toml
+    from papac_net.sim import jsonable
 
     p = argparse.ArgumentParser(prog="python -m bridges.motion.replay", description=main.__doc__)
     p.add_argument("recording", type=input_file, help="an MCAP file from papac record or papac demo --record")
@@ -274,10 +277,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     options = {"arm": args.arm}
 
-    def make_arm(side: str, start: tuple[float, float, float]) -> Any:
+    def make_arm(side: str, start: Vec3) -> Any:
         arm = make_driver("sim-arm", side, start, 1.0 / cfg.bridge.rate_hz, options)
         arm.start()
         return arm
+
+    try:  # a bad --arm ends here, by name
+        make_arm("A", (0.3, 0.15, 0.0)).stop()
+    except (ValueError, OSError, DriverError) as e:
+        print(f"error: --arm {args.arm}: {e}", file=sys.stderr)
+        return 2
 
     wanted = set(args.trial) if args.trial else None
     done: list[TrialReplay] = []
@@ -287,7 +296,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         r = replay_trial(session, trial, make_arm, cfg, args.id)
         if r is not None:
             done.append(r)
-            print(json.dumps(dataclasses.asdict(r)), flush=True)
+            print(json.dumps(jsonable(dataclasses.asdict(r))), flush=True)
     if not done:
         why = "none completed with the agent at rest before its first pick"
         print(f"error: no trial could be replayed ({why})", file=sys.stderr)
@@ -295,15 +304,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     heights = [r.held_height_max_m for r in done if not math.isnan(r.held_height_max_m)]
     print(
         json.dumps(
-            {
-                "trials": len(done),
-                "deviation_p50_m": sorted(r.deviation_p50_m for r in done)[len(done) // 2],
-                "deviation_max_m": max(r.deviation_max_m for r in done),
-                "held_height_max_m": max(heights) if heights else math.nan,
-                "lowest_z_m": min(r.lowest_z_m for r in done),
-                "protective_stops": sum(r.protective_stops for r in done),
-                "workspace_brakes": sum(r.workspace_brakes for r in done),
-            }
+            jsonable(
+                {
+                    "trials": len(done),
+                    "deviation_p50_m": sorted(r.deviation_p50_m for r in done)[len(done) // 2],
+                    "deviation_max_m": max(r.deviation_max_m for r in done),
+                    "held_height_max_m": max(heights) if heights else math.nan,
+                    "lowest_z_m": min(r.lowest_z_m for r in done),
+                    "protective_stops": sum(r.protective_stops for r in done),
+                    "workspace_brakes": sum(r.workspace_brakes for r in done),
+                }
+            )
         )
     )
     return 0
