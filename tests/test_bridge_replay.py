@@ -17,7 +17,7 @@ import pytest
 def recording(tmp_path_factory):
     d = tmp_path_factory.mktemp("replay")
     out = subprocess.run(
-        [sys.executable, "-m", "papac_net.cli", "demo", "--driver", "sim-arm", "--trials", "4", "--seed", "1",
+        [sys.executable, "-m", "papac_net.cli", "demo", "--driver", "sim-arm", "--trials", "8", "--seed", "1",
          "--json", "--out", str(d / "run"), "--record", str(d / "run.mcap"), "--timeout", "300"],
         capture_output=True, text=True, timeout=400,
     )  # fmt: skip
@@ -37,13 +37,13 @@ def test_a_replay_reproduces_the_recorded_commands(recording):
     rc, rows, err = _replay(recording)
     assert rc == 0, err
     trials, total = rows[:-1], rows[-1]
-    # Measured: every trial of 4 replayed, the tool point a median 0.7-6 mm from the recorded one.
-    assert len(trials) >= 3 and total["trials"] == len(trials), rows
-    assert {r["side"] for r in trials} == {"A", "B"}, trials  # the sides switch after two trials
+    # Measured: every trial of 8 replayed, the tool point a median 0.1-6 mm from the recorded one.
+    assert len(trials) >= 6 and total["trials"] == len(trials), rows
+    assert {r["side"] for r in trials} == {"A", "B"}, trials  # the sides switch between the two blocks
     assert all(r["deviation_p50_m"] < 0.02 for r in trials), trials
     assert statistics.median(r["deviation_p50_m"] for r in trials) < 0.005, trials
     held = [r for r in trials if r["held_height_max_m"] is not None]
-    assert held, trials  # PAPAc carried in at least one of them
+    assert held, trials  # PAPAc carried in at least one of them (it picks first in about half)
     assert all(abs(r["held_height_p50_m"] - r["recorded_held_height_p50_m"]) < 0.002 for r in held), held
     assert statistics.median(abs(r["held_height_max_m"] - r["recorded_held_height_max_m"]) for r in held) < 0.003, held
     # One trial alone gives the same line.
