@@ -121,6 +121,23 @@ def call_yielding(fn: Callable[..., Any], *args: Any, nice: int = YIELD_NICENESS
         return pool.submit(call).result()
 
 
+def returns_within(fn: Callable[[], Any], timeout_s: float) -> bool:
+    """Call ``fn`` on a daemon thread; True if it returned within ``timeout_s`` (s).
+
+    For a Zenoh session's close (:data:`CLOSE_TIMEOUT_S`): one still running after that
+    is left to itself, and the caller goes on without it."""
+    done = threading.Event()
+
+    def call() -> None:
+        try:
+            fn()
+        finally:
+            done.set()
+
+    threading.Thread(target=call, name="zenoh-close", daemon=True).start()
+    return done.wait(timeout_s)
+
+
 def raise_priority(role: str) -> str | None:
     """Apply the role's scheduling (:data:`ROLE_REALTIME`, else :data:`ROLE_NICENESS`) to
     every thread; returns what was applied ("rr 10", "nice -10"), None if nothing."""
@@ -259,16 +276,7 @@ class Node:
         A close still running then is left to itself: the node logs it and ends its
         process with status 0, its work done (records are fsynced as they are written),
         rather than hang its supervisor."""
-        done = threading.Event()
-
-        def shut() -> None:
-            try:
-                self._close()
-            finally:
-                done.set()
-
-        threading.Thread(target=shut, name="zenoh-close", daemon=True).start()
-        if not done.wait(CLOSE_TIMEOUT_S):
+        if not returns_within(self._close, CLOSE_TIMEOUT_S):
             self.log.error("the zenoh session did not close within %.0f s: leaving without it", CLOSE_TIMEOUT_S)
             logging.shutdown()
             os._exit(0)

@@ -6,7 +6,8 @@ FIFO (no Python, so no GIL, on Zenoh's receive path: a busy writer never makes a
 publisher drop); a reader thread stamps each with its receive time and queues it; the
 main thread writes the file, draws the scene at ``--scene-rate`` and ends a chunk every
 ``--flush`` seconds.  On SIGINT/SIGTERM (or
-after ``--duration``) it closes the file and prints its summary as one JSON line.
+after ``--duration``) it closes the file and prints its summary as one JSON line, also
+when the Zenoh session does not close in time (it then leaves without it).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import argparse
 import collections
 import json
 import logging
+import os
 import signal
 import threading
 import time
@@ -23,7 +25,7 @@ from typing import Any
 import zenoh
 
 from papac_net.argtypes import float_in, input_file, output_file
-from papac_net.nodes.node import setup_logging
+from papac_net.nodes.node import CLOSE_TIMEOUT_S, returns_within, setup_logging
 from papac_net.record.recorder import Recorder
 from papac_net.task import load_task_config
 from papac_net.wire import contract as c
@@ -118,15 +120,26 @@ def run(args: argparse.Namespace) -> int:
                 break
             stopping.wait(0.005)
     finally:
-        try:
-            live.undeclare()
-        except Exception:  # gone with the session already: nothing to release
-            pass
-        # Closing the session ends the reader's recv once the FIFO is empty (undeclaring
-        # the subscriber under a blocked recv is refused).
-        session.close()
-        reader.join(5)
+
+        def shut() -> None:
+            try:
+                live.undeclare()
+            except Exception:  # gone with the session already: nothing to release
+                pass
+            # Closing the session ends the reader's recv once the FIFO is empty
+            # (undeclaring the subscriber under a blocked recv is refused).
+            session.close()
+
+        # A close that hangs (as a node's can, CLOSE_TIMEOUT_S) must not keep the file open.
+        closed = returns_within(shut, CLOSE_TIMEOUT_S)
+        if closed:
+            reader.join(5)
+        else:
+            log.error("the zenoh session did not close within %.0f s: closing the file without it", CLOSE_TIMEOUT_S)
         drain()  # what arrived before the subscribers went
         summ = rec.close()
     print(json.dumps(summ), flush=True)
+    if not closed:  # the session's threads would keep the process alive
+        logging.shutdown()
+        os._exit(0)
     return 0
