@@ -25,7 +25,6 @@ from papac_net.runs import RECORDS_NAME, RunError, RunRecords, load_run
 from papac_net.task import load_task_config
 from papac_net.task.layout import Layout
 from papac_net.wire import contract as c
-from papac_net.wire.codec import WireError, decode
 
 DPI = 90
 
@@ -50,26 +49,17 @@ def load_recording(path: Path, agent: str) -> RecordingData:
     rec = reader.read(path)
     t0 = rec.messages[0][1].log_time if rec.messages else 0
     last_trial = None
-    for ch, m in rec.messages:
-        parsed = c.parse_key(ch.topic)
-        if parsed is None:
-            continue
-        kind, params = parsed
-        t = (m.log_time - t0) / 1e9
-        try:
-            if kind is c.Kind.AGENT_STATE and params["id"] == agent:
-                out.agent_state.add(t, x_p=decode(kind, m.data).x_p)
-            elif kind is c.Kind.TASK_STATE:
-                trial = decode(kind, m.data).trial
-                if trial != last_trial and trial >= 0:
-                    out.trial_starts.append(t)
-                last_trial = trial
-            elif kind is c.Kind.BRIDGE_STATE and params["id"] == agent:
-                msg = decode(kind, m.data)
-                out.bridge.add(t, separation_m=msg.separation_m, s_p_m=msg.s_p_m, mode=msg.mode)
-                out.counters = dict(msg.counters)
-        except WireError:
-            continue
+    for t_ns, kind, params, msg in rec.decoded((c.Kind.AGENT_STATE, c.Kind.TASK_STATE, c.Kind.BRIDGE_STATE)):
+        t = (t_ns - t0) / 1e9
+        if kind is c.Kind.AGENT_STATE and params["id"] == agent:
+            out.agent_state.add(t, x_p=msg.x_p)
+        elif kind is c.Kind.TASK_STATE:
+            if msg.trial != last_trial and msg.trial >= 0:
+                out.trial_starts.append(t)
+            last_trial = msg.trial
+        elif kind is c.Kind.BRIDGE_STATE and params["id"] == agent:
+            out.bridge.add(t, separation_m=msg.separation_m, s_p_m=msg.s_p_m, mode=msg.mode)
+            out.counters = dict(msg.counters)
     return out
 
 

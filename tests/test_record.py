@@ -331,6 +331,13 @@ def test_the_recorder_keeps_payloads_it_cannot_decode_and_keys_outside_the_contr
     assert m.publish_time == m.log_time == 1_700_000_002_000_000_000
     ch, m = msgs[("papac/t1/something/new", b"\x01\x02")]
     assert ch.schema_id == 0 and ch.message_encoding == "msgpack"
+    # Decoded, only the good sample is left: the bad payload and the foreign key are skipped.
+    seen = list(got.decoded((c.Kind.TRACKER_HAND,)))
+    assert [(t, kind, params) for t, kind, params, _ in seen] == [
+        (1_700_000_001_000_000_000, c.Kind.TRACKER_HAND, {"table": "t1", "actor": "human"})
+    ]
+    assert list(seen[0][3].p) == [0.1, 0.2, 0.0]
+    assert list(got.decoded((c.Kind.TASK_STATE,))) == []
 
 
 def test_a_demo_with_record_makes_a_whole_file_that_replay_plays(tmp_path, sessions, watch):

@@ -24,6 +24,7 @@ import statistics
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,6 @@ from bridges.motion.config import MotionConfig
 from bridges.motion.drivers.base import JointDriver
 from bridges.motion.vec import Vec3
 from papac_net.wire import contract as c
-from papac_net.wire.codec import WireError, decode
 
 REST_SPEED = 0.02
 """A recorded command slower than this (m/s) is taken as at rest: a trial's replay starts there."""
@@ -57,6 +57,21 @@ class Session:
     human: list[tuple[float, Vec3, Vec3 | None]]
     events: list[tuple[float, str, int, str | None]]  # (t, kind, trial, actor)
     sides: dict[int, str]  # trial -> the agent's side
+
+    @cached_property
+    def setpoint_t(self) -> list[float]:
+        """The setpoints' times (s), for bisecting."""
+        return [x[0] for x in self.setpoints]
+
+    @cached_property
+    def command_t(self) -> list[float]:
+        """The commands' times (s), for bisecting."""
+        return [x[0] for x in self.commands]
+
+    @cached_property
+    def human_t(self) -> list[float]:
+        """The hand samples' times (s), for bisecting."""
+        return [x[0] for x in self.human]
 
 
 @dataclass(frozen=True)
@@ -95,36 +110,23 @@ def load(path: Path | str, agent: str = "papac", actor: str = "human") -> Sessio
     task's events and sides from a recording; a message that does not decode is skipped."""
     from papac_net.record.reader import read
 
-    rec = read(path)
     s = Session([], [], [], [], {})
-    for ch, m in rec.messages:
-        parsed = c.parse_key(ch.topic)
-        if parsed is None:
-            continue
-        kind, params = parsed
-        t = m.log_time / 1e9
-        who = params.get("id", params.get("actor"))
-        try:
-            if kind is c.Kind.AGENT_SETPOINT and who == agent:
-                x = decode(kind, m.data)
-                s.setpoints.append((t, _vec(x.p), _vec(x.vel)))
-            elif kind is c.Kind.BRIDGE_COMMAND and who == agent:
-                x = decode(kind, m.data)
-                s.commands.append((t, _vec(x.p), _vec(x.vel)))
-            elif kind is c.Kind.TRACKER_HAND and who == actor:
-                x = decode(kind, m.data)
-                vel = getattr(x, "vel", None)  # optional: without it the bridge estimates one
-                s.human.append((t, _vec(x.p), None if vel is None else _vec(vel)))
-            elif kind is c.Kind.TASK_EVENTS:
-                x = decode(kind, m.data)
-                s.events.append((t, str(x.kind), int(x.trial), x.actor))
-            elif kind is c.Kind.TASK_STATE:
-                x = decode(kind, m.data)
-                side = (x.sides or {}).get(agent)
-                if side is not None and x.trial >= 0:
-                    s.sides.setdefault(int(x.trial), str(side))
-        except WireError:
-            continue
+    kinds = (c.Kind.AGENT_SETPOINT, c.Kind.BRIDGE_COMMAND, c.Kind.TRACKER_HAND, c.Kind.TASK_EVENTS, c.Kind.TASK_STATE)
+    for t_ns, kind, params, x in read(path).decoded(kinds):
+        t = t_ns / 1e9
+        if kind is c.Kind.AGENT_SETPOINT and params["id"] == agent:
+            s.setpoints.append((t, _vec(x.p), _vec(x.vel)))
+        elif kind is c.Kind.BRIDGE_COMMAND and params["id"] == agent:
+            s.commands.append((t, _vec(x.p), _vec(x.vel)))
+        elif kind is c.Kind.TRACKER_HAND and params["actor"] == actor:
+            vel = getattr(x, "vel", None)  # optional: without it the bridge estimates one
+            s.human.append((t, _vec(x.p), None if vel is None else _vec(vel)))
+        elif kind is c.Kind.TASK_EVENTS:
+            s.events.append((t, str(x.kind), int(x.trial), x.actor))
+        elif kind is c.Kind.TASK_STATE:
+            side = (x.sides or {}).get(agent)
+            if side is not None and x.trial >= 0:
+                s.sides.setdefault(int(x.trial), str(side))
     for stream in (s.setpoints, s.commands, s.human, s.events):
         stream.sort(key=lambda e: e[0])
     return s
@@ -173,7 +175,7 @@ def replay_trial(
     t_start, t_end = span
     holds = _holds(session, trial, agent)
     first = holds[0][0] if holds else t_end
-    cmd_t = [x[0] for x in session.commands]
+    cmd_t = session.command_t
     # After a change of sides the bridge re-mounts the arm at the trial's start.
     lead_in = LEAD_IN_S if session.sides.get(trial - 1, side) == side else 0.0
     i = bisect.bisect_left(cmd_t, t_start - lead_in)
@@ -186,8 +188,8 @@ def replay_trial(
     core = BridgeCore(cfg.limits, cfg.separation, cfg.bridge, arm.actual(), arm=arm)
     dt = core.dt
     sp, hum = session.setpoints, session.human
-    k = bisect.bisect_left([x[0] for x in sp], t0)
-    h = bisect.bisect_left([x[0] for x in hum], t0 - 0.5)
+    k = bisect.bisect_left(session.setpoint_t, t0)
+    h = bisect.bisect_left(session.human_t, t0 - 0.5)
     steps: list[tuple[float, tuple[float, float, float]]] = []
     held_z, sp_z = [], 0.0
     # The core starts in a protective stop, released after resume_hold_s of clear
@@ -210,10 +212,10 @@ def replay_trial(
         if hold_i < len(holds) and holds[hold_i][0] <= t and sp_z <= ON_TABLE_M:
             held_z.append(cmd.p[2])
         t += dt
-    rec = [x for x in session.commands if t0 <= x[0] <= t_end]
+    rec = session.commands[i : bisect.bisect_right(cmd_t, t_end)]
     step_t = [x[0] for x in steps]
     dev = sorted(math.dist(p, steps[min(bisect.bisect_left(step_t, tr), len(steps) - 1)][1]) for tr, p, _ in rec)
-    rec_held = _recorded_held(session, holds, t0, cmd_t)
+    rec_held = _recorded_held(session, holds, t0)
     return TrialReplay(
         trial=trial,
         side=side,
@@ -236,11 +238,9 @@ def _median(xs: list[float]) -> float:
     return statistics.median(xs) if xs else math.nan
 
 
-def _recorded_held(
-    session: Session, holds: Sequence[tuple[float, float]], t0: float, cmd_t: Sequence[float]
-) -> list[float]:
+def _recorded_held(session: Session, holds: Sequence[tuple[float, float]], t0: float) -> list[float]:
     """The recorded command's z (m) while held with the setpoint on the table, as in the replay."""
-    sp_t = [x[0] for x in session.setpoints]
+    sp_t, cmd_t = session.setpoint_t, session.command_t
     out = []
     for a, b in holds:
         for t, p, _ in session.commands[bisect.bisect_left(cmd_t, max(a, t0)) : bisect.bisect_right(cmd_t, b)]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import struct
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +19,8 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Channel, Message
 
 from papac_net.record.recorder import SUMMARY_NAME
+from papac_net.wire.codec import WireError, decode
+from papac_net.wire.contract import Kind, parse_key
 
 
 @dataclass
@@ -35,6 +37,20 @@ class Recording:
         for ch, m in self.messages:
             out.setdefault(ch.topic, []).append(m)
         return out
+
+    def decoded(self, kinds: Collection[Kind]) -> Iterator[tuple[int, Kind, dict[str, str], Any]]:
+        """``(log time ns, kind, key parameters, message)`` of each message of ``kinds``, in
+        file order, decoded by the wire contract; other keys and payloads that do not decode
+        are skipped."""
+        for ch, m in self.messages:
+            parsed = parse_key(ch.topic)
+            if parsed is None or parsed[0] not in kinds:
+                continue
+            try:
+                msg = decode(parsed[0], m.data)
+            except WireError:
+                continue
+            yield m.log_time, parsed[0], parsed[1], msg
 
 
 def iter_messages(path: Path | str) -> Iterator[tuple[Channel, Message]]:
