@@ -151,6 +151,14 @@ class BridgeConfig:
         "the lift is the setpoint's horizontal speed times this, up to transit_lift_m; a pick, a place and a"
         " hand at rest are on the table",
     )
+    path_tracking: bool = param(
+        False,
+        "",
+        "measured: the pace harness and the whole loop (docs/fidelity.md, the setpoints' path in joint space)",
+        "any",
+        "with joint-space smoothing, the joints follow a reference point along the setpoints' joint path"
+        " (bridges/motion/joint_path.py) instead of the joint target of the newest setpoint",
+    )
     require_human: bool = param(
         True, "", "deployment", "any", "false: solo mode, track without SSM until a human sample first arrives"
     )
@@ -231,7 +239,8 @@ class BridgeCore:
         self._cfg = cfg
         self._smoother: Smoother | JointSmoother
         if arm is not None:
-            self._smoother = JointSmoother(arm, dt, lift=(cfg.transit_lift_m, cfg.transit_lift_s))
+            lift = (cfg.transit_lift_m, cfg.transit_lift_s)
+            self._smoother = JointSmoother(arm, dt, lift=lift, path=cfg.path_tracking)
             p0 = self._smoother.state.p
         else:
             self._smoother = Smoother(limits, dt)

@@ -40,6 +40,7 @@ from collections.abc import Sequence
 from ruckig import ControlInterface, InputParameter, OutputParameter, Ruckig, Synchronization, Trajectory
 
 from bridges.motion.drivers.base import JointDriver, JointLimits
+from bridges.motion.joint_path import JointPath
 from bridges.motion.smoother import MIN_V_SCALE, MotionState, SmootherMode, StopEstimate, _fallback_brake_axis
 from bridges.motion.stopping import stop_from_speed, stoppable_speed
 from bridges.motion.vec import Vec3, check_vec3
@@ -90,6 +91,19 @@ TRANSIT_LIFT_S = 0.02
 """The lift is the setpoint's horizontal speed times this (s), up to ``TRANSIT_LIFT_M``: full from 0.5 m/s
 (the bridge's ``transit_lift_s``)."""
 
+SUBDIVIDE_M = 0.02
+"""Setpoints farther apart than this (m) reach the joint path through IK points this far apart along
+the line between them, so a jump is driven along the line, not across in joint space."""
+
+FOLLOW_GAIN = 10.0
+"""How hard (1/s) each joint is pulled back onto the joint path's reference point, on top of the
+path's own velocity there.  Measured: 5-15 /s track alike; 40 /s takes the joints to their
+acceleration limits on the pull and the tool off the path (docs/fidelity.md)."""
+
+FOLLOW_LEAD_S = 0.02
+"""The joints aim at the reference point this far ahead of it (s, at its rate): the velocity
+interface reaches a new target velocity over a few periods."""
+
 PATH_MEMORY = 256
 """Setpoints remembered as waypoints (about 2 s at the agent's 120 Hz); beyond that the oldest are dropped."""
 
@@ -119,7 +133,10 @@ class JointSmoother:
     ``arm``: the joint-space driver (its kinematics and ``joint_limits``); ``dt``: the
     control period (s); ``q0``: the starting joint positions (rad, at rest), default the
     arm's measured ``joints()``; ``lift``: the transit lift, (at most m, s of the setpoint's
-    horizontal speed), ``TRANSIT_LIFT_M`` and ``TRANSIT_LIFT_S`` by default.
+    horizontal speed), ``TRANSIT_LIFT_M`` and ``TRANSIT_LIFT_S`` by default; ``path``: track
+    along the setpoints' joint path (``JointPath``), or, False (the default), towards the
+    joint target of the newest setpoint (or its waypoint, ``LEAD_M``) with ruckig's position
+    interface.
     """
 
     def __init__(
@@ -128,6 +145,7 @@ class JointSmoother:
         dt: float = 0.001,
         q0: Sequence[float] | None = None,
         lift: tuple[float, float] = (TRANSIT_LIFT_M, TRANSIT_LIFT_S),
+        path: bool = False,
     ) -> None:
         if not (math.isfinite(dt) and 0.0 < dt <= 0.1):
             raise ValueError(f"dt must be in (0, 0.1] s, got {dt!r}")
@@ -138,6 +156,7 @@ class JointSmoother:
         self._jl: JointLimits = arm.joint_limits
         self._n = self._jl.dof
         self._dt = float(dt)
+        self._jpath = JointPath(self._jl, self._dt) if path else None
         n = self._n
         self._otg = Ruckig(n, self._dt)
         self._inp = InputParameter(n)
@@ -219,6 +238,9 @@ class JointSmoother:
         self._fault_brake = False
         self._mode = SmootherMode.TRACK
         self._path: deque[tuple[Vec3, Vec3]] = deque(maxlen=PATH_MEMORY)
+        self._path_tp: Vec3 | None = None
+        if self._jpath is not None:
+            self._jpath.reset(q0)
         self._cartesian()
 
     def reset(self, p: Sequence[float]) -> None:
@@ -387,10 +409,74 @@ class JointSmoother:
             return tp, tv
         return path[0][0], (0.0, 0.0, 0.0)
 
-    def _track_step(self, tp: Vec3, tv: Vec3, s: float, vmax: tuple[float, ...]) -> MotionState:
+    def _lifted(self, tp: Vec3, tv: Vec3) -> Vec3:
         lift = min(self._lift_m, math.hypot(tv[0], tv[1]) * self._lift_s)
-        if lift > 0.0:  # clear of the table while moving (TRANSIT_LIFT_M)
-            tp = (tp[0], tp[1], tp[2] + lift)
+        return (tp[0], tp[1], tp[2] + lift) if lift > 0.0 else tp  # clear of the table while moving
+
+    def _path_step(self, tp: Vec3, tv: Vec3, s: float, vmax: tuple[float, ...]) -> MotionState:
+        """Follow the reference point of the setpoints' joint path (``JointPath``): each joint at
+        the path's velocity there, pulled onto it (``FOLLOW_GAIN``), by ruckig's velocity interface."""
+        path, jl = self._jpath, self._jl
+        assert path is not None
+        tp = self._lifted(tp, tv)
+        if self._mode is not SmootherMode.TRACK:
+            # Back from a stop or a shed: the path starts again where the command is.
+            path.reset(self._q)
+            self._path_tp = None
+        if tp != self._path_tp:
+            start = self._path_tp if self._path_tp is not None else self._p
+            parts = max(1, int(math.dist(start, tp) / SUBDIVIDE_M))
+            arm = self._arm
+            for k in range(1, parts + 1):
+                f = k / parts
+                p = (
+                    start[0] + f * (tp[0] - start[0]),
+                    start[1] + f * (tp[1] - start[1]),
+                    start[2] + f * (tp[2] - start[2]),
+                )
+                path.extend(tuple(min(max(x, lo), hi) for x, lo, hi in zip(arm.ik(p, path.last), self._lo, self._hi)))
+            self._path_tp = tp
+        _, qdg = self._goal(tp, tv)
+        end_rate = max(abs(w) / v for w, v in zip(qdg, jl.max_velocity))
+        path.step(s, end_rate, self._q)
+        q_t, d = path.point(min(path.sigma + path.rate * FOLLOW_LEAD_S, path.end))
+        target = []
+        for i in range(self._n):
+            w = d[i] * path.rate + FOLLOW_GAIN * (q_t[i] - self._q[i])
+            room = (self._hi[i] - self._q[i]) if w > 0.0 else (self._q[i] - self._lo[i])
+            u = stoppable_speed(room, jl.max_acceleration[i], jl.max_jerk[i])
+            target.append(math.copysign(min(abs(w), u, vmax[i]), w))
+        inp = self._inp
+        if self._config != "follow":
+            inp.control_interface = ControlInterface.Velocity
+            # Time-synchronised: a joint that needs longer to reach its velocity holds the
+            # others back along with it, so the tool keeps to the path (unsynchronised, the
+            # one joint at its acceleration limit left the tool 2-3 cm above it).
+            inp.synchronization = Synchronization.Time
+            inp.max_velocity = jl.max_velocity
+            inp.max_acceleration = jl.max_acceleration
+            inp.max_jerk = jl.max_jerk
+            inp.target_acceleration = self._zero
+            self._config = "follow"
+        inp.target_velocity = target
+        failure = self._update(jl.max_acceleration, jl.max_jerk)
+        if failure is not None:
+            self._error_count += 1
+            self._last_error = f"track: {failure}"
+            inp.synchronization = Synchronization.No
+            failure = self._update(jl.max_acceleration, jl.max_jerk)
+            self._config = None
+            if failure is not None:
+                self._online_failure(f"track (unsynchronised): {failure}")
+                return self._velocity_step(self._zero, SmootherMode.BRAKE)
+        self._mode = SmootherMode.TRACK
+        self._shed_key = None
+        return self.state
+
+    def _track_step(self, tp: Vec3, tv: Vec3, s: float, vmax: tuple[float, ...]) -> MotionState:
+        if self._jpath is not None:
+            return self._path_step(tp, tv, s, vmax)
+        tp = self._lifted(tp, tv)
         qg, qdg = self._goal(*self._lead(tp, tv))
         jl = self._jl
         # One factor for the whole target velocity keeps its direction (the IK's path);

@@ -251,7 +251,8 @@ def arm_bound(arm_cls: Any, run: AloneRun) -> tuple[float, float]:
 def measure_pace() -> dict[str, Any]:
     """Mean reach and carry (s) over ``PACE_SCENES`` for each simulated arm: the model with a
     perfect hand (straight, round the arm's base, and leashed too), the arm with the joint
-    targets ahead of the goal and at it (``LOOKAHEAD_S`` 0), and the arm's bound on its paths."""
+    targets ahead of the goal and at it (``LOOKAHEAD_S`` 0) and along the setpoints' joint
+    path (``bridge.path_tracking``), and the arm's bound on its paths."""
     from bridges.motion import joint_smoother
     from bridges.motion.drivers.sim_arm import SimArm
     from bridges.motion.drivers.sim_panda import SimPanda
@@ -277,6 +278,8 @@ def measure_pace() -> dict[str, Any]:
                         "carry_s": float(np.nanmean(bounds[:, 1])),
                         "unbounded": int(np.isnan(bounds).any(axis=1).sum()),
                     }
+            path = BridgeConfig(require_human=False, path_tracking=True)
+            out[f"{name}_path"] = _means([reach_and_carry(cls, dy, ti, r, bridge=path) for dy, ti, r in PACE_SCENES])
             a, b = out[f"{name}_ahead"], out[f"{name}_at_goal"]
             out[f"{name}_ratio"] = (a["reach_s"] + a["carry_s"]) / (b["reach_s"] + b["carry_s"])
     finally:

@@ -1,0 +1,183 @@
+"""Tracking along the setpoints' joint path (``JointPath``, ``bridge.path_tracking``).
+
+The reference point's rules on their own (pure: a polyline of joint configurations), then
+the bridge core with the MuJoCo arms behind it, checked from outside: the joint stream's
+limits, where the tool goes, how high a held disc rides.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from bridges.motion import pace
+from bridges.motion.bridge import BridgeConfig, BridgeCore
+from bridges.motion.drivers.sim_arm import SimArm
+from bridges.motion.drivers.sim_panda import SimPanda
+from bridges.motion.joint_path import CORNER_MIN, JointPath
+from bridges.motion.limits import MotionLimits
+from bridges.motion.separation import SeparationConfig
+from bridges.motion.stopping import stop_from_speed
+
+DT = 0.001
+LIMITS = SimArm("A").joint_limits
+VMAX = np.array(LIMITS.max_velocity)
+Q0 = (0.0, -1.5, 1.5, -1.5, -1.5, 0.0)
+
+
+def _along(q, dq, s):
+    """``q`` moved ``s`` seconds at the speed limits along ``dq`` (a direction scaled by them)."""
+    d = np.array(dq, dtype=float)
+    d = d / np.max(np.abs(d) / VMAX)
+    return tuple(np.array(q) + d * s)
+
+
+def _run(path, steps, v_scale=1.0, end_rate=0.0, q_cmd=None):
+    """Step the reference; its (sigma, rate) each period.  The command is on the reference unless given."""
+    out = []
+    for _ in range(steps):
+        q = path.point(path.sigma)[0] if q_cmd is None else q_cmd
+        path.step(v_scale, end_rate, q)
+        out.append((path.sigma, path.rate))
+    return np.array(out)
+
+
+def test_the_reference_keeps_its_rate_and_stops_on_the_path_end():
+    path = JointPath(LIMITS, DT)
+    path.reset(Q0)
+    for s in (0.1, 0.2, 0.3, 0.4):
+        path.extend(_along(Q0, (1.0, 0.5, -0.5, 0.2, 0.0, 0.0), s))
+    run = _run(path, 3000, v_scale=0.5)
+    assert path.end == pytest.approx(0.4)
+    assert np.all(run[:, 1] <= 0.5 + 1e-9) and run[:, 1].max() > 0.45  # the rate is the scaled limit's
+    assert np.all(np.diff(run[:, 0]) >= -1e-12)  # never backwards
+    assert path.sigma == pytest.approx(path.end) and path.rate < 1e-6
+    q_end, _ = path.point(path.sigma)
+    assert np.allclose(q_end, _along(Q0, (1.0, 0.5, -0.5, 0.2, 0.0, 0.0), 0.4))
+    # A rate of 1 puts the path's limiting joint at its speed limit and no joint over it.
+    _, d = path.point(0.2)
+    assert np.max(np.abs(d) / VMAX) == pytest.approx(1.0)
+
+
+def test_a_corner_is_passed_no_faster_than_its_turn_allows():
+    path = JointPath(LIMITS, DT)
+    path.reset(Q0)
+    a = _along(Q0, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), 0.3)
+    for k in range(1, 31):  # IK points 10 ms of travel apart, as the setpoints give them
+        path.extend(_along(Q0, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), 0.01 * k))
+    for k in range(1, 31):  # then a 31 degree turn in the joint space scaled by the speed limits
+        path.extend(_along(a, (1.0, 0.6, 0.0, 0.0, 0.0, 0.0), 0.01 * k))
+    corner = path._corner[30]
+    assert CORNER_MIN < corner < 0.9, corner
+    run = _run(path, 3000)
+    at = int(np.argmax(run[:, 0] >= 0.3))
+    # The rate's velocity interface follows the falling allowance with a lag: the corner is
+    # passed above its rate, by a bounded factor (JointPath.step).
+    assert corner * 0.8 < run[at - 1, 1] <= corner * 1.5, (run[at - 1, 1], corner)
+    assert run[at - 1, 1] < 0.5 * run[:at, 1].max()  # slowed for it
+    assert run[:, 1].max() > 0.95  # full rate on the straight before and after
+    # No corner at all: the same path straight through runs faster.
+    straight = JointPath(LIMITS, DT)
+    straight.reset(Q0)
+    straight.extend(_along(Q0, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), 0.6))
+    run2 = _run(straight, 3000)
+    assert np.argmax(run2[:, 0] >= 0.6 - 1e-9) < np.argmax(run[:, 0] >= path.end - 1e-9)
+
+
+def test_a_setpoint_that_turns_back_cuts_the_path_where_the_reference_can_stop():
+    path = JointPath(LIMITS, DT)
+    path.reset(Q0)
+    ahead = (1.0, 0.3, 0.0, 0.0, 0.0, 0.0)
+    for k in range(1, 11):
+        path.extend(_along(Q0, ahead, 0.1 * k))
+    _run(path, 300, end_rate=1.0)
+    sigma, rate = path.sigma, path.rate
+    assert rate > 0.5 and path.end == pytest.approx(1.0)
+    back = _along(path.point(sigma)[0], ahead, -0.2)  # the setpoint came back behind the reference
+    path.extend(back)
+    stop = stop_from_speed(rate, path._stop_acc, path._stop_jerk)[1]
+    # The tail it had turned away from is gone: the path now runs on to where the
+    # reference can stop, then back to the new setpoint.
+    assert path.end == pytest.approx(sigma + stop + 0.2 + stop, abs=0.02)
+    assert path._corner[-2] == CORNER_MIN
+    run = _run(path, 4000)
+    assert run[:, 0].max() <= path.end + 1e-9
+    assert np.allclose(path.point(path.sigma)[0], back, atol=1e-6)
+
+
+def test_a_command_that_lags_the_reference_is_waited_for():
+    path = JointPath(LIMITS, DT)
+    path.reset(Q0)
+    path.extend(_along(Q0, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), 1.0))
+    _run(path, 200)
+    assert path.rate > 0.5
+    run = _run(path, 300, q_cmd=Q0)  # the command stays where it was
+    assert run[-1, 1] < 1e-3, run[-1]
+
+
+def test_the_bridge_config_selects_path_tracking():
+    for on in (False, True):
+        arm = SimArm("A")
+        arm.start()
+        cfg = BridgeConfig(require_human=False, path_tracking=on)
+        core = BridgeCore(MotionLimits(), SeparationConfig(), cfg, arm.actual(), arm=arm)
+        assert (core._smoother._jpath is not None) is on
+
+
+def _drive_tour(arm_cls, path_tracking):
+    from tests.test_arm_joint_space import TOUR, _drive, _tour_setpoints
+
+    arm = arm_cls("A")
+    arm.start()
+    cfg = BridgeConfig(require_human=False, path_tracking=path_tracking)
+    core = BridgeCore(MotionLimits(), SeparationConfig(), cfg, arm.actual(), arm=arm)
+    cmds, qvel, track = _drive(core, arm, _tour_setpoints(TOUR))
+    return arm, core, cmds, qvel, track, TOUR
+
+
+def test_path_tracking_keeps_the_joint_limits_and_ends_on_the_last_setpoint():
+    arm, core, cmds, qvel, track, tour = _drive_tour(SimArm, True)
+    jl = arm.joint_limits
+    q = np.array([c.joints[0] for c in cmds])
+    qd = np.array([c.joints[1] for c in cmds])
+    qdd = np.array([c.joints[2] for c in cmds])
+    tol = 1 + 1e-6
+    assert np.all(np.abs(qd) <= np.array(jl.max_velocity) * tol + 1e-9)
+    assert np.all(np.abs(qdd) <= np.array(jl.brake_acceleration) * tol + 1e-9)
+    assert np.all(np.abs(np.diff(qdd, axis=0)) / DT <= np.array(jl.brake_jerk) * tol + 1e-6)
+    assert np.all(q >= np.array(jl.lower) - 1e-9) and np.all(q <= np.array(jl.upper) + 1e-9)
+    assert np.max(np.abs(qd) / np.array(jl.max_velocity)) > 0.95  # the limits bound on this tour
+    assert np.percentile(track, 99) < 0.0005  # the physics follows the command
+    assert math.dist(cmds[-1].p, tour[-1][0]) < 1e-3
+    assert core.counters["ruckig_fallbacks"] == 0 and core.counters["step_errors"] == 0
+
+
+# Four of the pace harness's scenes: across the disc's range and the targets, two of them
+# from the resting region's corners.
+SCENES = [pace.PACE_SCENES[i] for i in (1, 3, 5, 10)]
+
+
+def _held_max(run):
+    """The tool's highest z (m) while it holds the disc, leaving out the carry's last 0.3 s."""
+    t0, t1 = run.reach_s + 0.05, run.reach_s + run.carry_s - 0.3
+    return max(p[3] for p in run.path if t0 < p[0] < t1)
+
+
+@pytest.mark.parametrize("arm_cls", [SimArm, SimPanda])
+def test_a_held_disc_rides_on_the_path_and_the_arm_keeps_pace(arm_cls):
+    """PAPAc alone at the table (the pace harness): along the joint path the tool carries the
+    disc within the transit lift's centimetre, lower than towards the newest setpoint, with
+    no workspace brake; the UR5e's reach and carry are faster, the Panda's at most 0.08 s
+    slower a scene (docs/fidelity.md has the 16 scenes' figures)."""
+    runs = {}
+    for on in (False, True):
+        cfg = BridgeConfig(require_human=False, path_tracking=on)
+        runs[on] = [pace.reach_and_carry(arm_cls, dy, ti, rest, bridge=cfg) for dy, ti, rest in SCENES]
+        assert all(r.carry_s is not None for r in runs[on])
+    held = {on: max(_held_max(r) for r in runs[on]) for on in runs}
+    assert held[True] < 0.013 and held[True] < held[False], held
+    pace_s = {on: sum(r.reach_s + r.carry_s for r in runs[on]) for on in runs}
+    assert pace_s[True] <= pace_s[False] + 0.08 * len(SCENES), pace_s
+    if arm_cls is SimArm:
+        assert pace_s[True] < pace_s[False] - 0.05 * len(SCENES), pace_s
+    assert sum(r.brakes for r in runs[True]) == 0
