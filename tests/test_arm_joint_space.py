@@ -61,6 +61,21 @@ def _tour_setpoints(tour=TOUR, rate=120.0, hold=0.4):
     return out
 
 
+def assert_within_joint_limits(cmds, jl):
+    """ruckig's own output, checked from the joint stream alone: velocity, acceleration, and jerk
+    as the difference of consecutive accelerations, and the joint range; and the limits bound
+    (some joint reached its speed limit)."""
+    q = np.array([c.joints[0] for c in cmds])
+    qd = np.array([c.joints[1] for c in cmds])
+    qdd = np.array([c.joints[2] for c in cmds])
+    tol = 1 + 1e-6
+    assert np.all(np.abs(qd) <= np.array(jl.max_velocity) * tol + 1e-9)
+    assert np.all(np.abs(qdd) <= np.array(jl.brake_acceleration) * tol + 1e-9)
+    assert np.all(np.abs(np.diff(qdd, axis=0)) / DT <= np.array(jl.brake_jerk) * tol + 1e-6)
+    assert np.all(q >= np.array(jl.lower) - 1e-9) and np.all(q <= np.array(jl.upper) + 1e-9)
+    assert np.max(np.abs(qd) / np.array(jl.max_velocity)) > 0.95
+
+
 def _mirror(p):
     return (p[0], 0.836 - p[1], p[2])
 
@@ -136,18 +151,7 @@ def test_joint_commands_keep_the_arm_limits_and_the_arm_follows_them(side):
     tour = TOUR if side == "A" else [(_mirror(p), d) for p, d in TOUR]
     cmds, qvel, track = _drive(core, arm, _tour_setpoints(tour))
     jl = arm.joint_limits
-    q = np.array([c.joints[0] for c in cmds])
-    qd = np.array([c.joints[1] for c in cmds])
-    qdd = np.array([c.joints[2] for c in cmds])
-    tol = 1 + 1e-6
-    # ruckig's own output, checked from the stream alone: velocity, acceleration, and jerk
-    # as the difference of consecutive accelerations.
-    assert np.all(np.abs(qd) <= np.array(jl.max_velocity) * tol + 1e-9)
-    assert np.all(np.abs(qdd) <= np.array(jl.brake_acceleration) * tol + 1e-9)
-    assert np.all(np.abs(np.diff(qdd, axis=0)) / DT <= np.array(jl.brake_jerk) * tol + 1e-6)
-    assert np.all(q >= np.array(jl.lower) - 1e-9) and np.all(q <= np.array(jl.upper) + 1e-9)
-    # The limits bound: some joint reached its speed limit on this tour.
-    assert np.max(np.abs(qd) / np.array(jl.max_velocity)) > 0.95
+    assert_within_joint_limits(cmds, jl)
     # The physics: the simulated joints stay within 2 % of the speed limit, and the tool
     # point follows the command within half a millimetre.
     assert np.all(np.abs(qvel) <= np.array(jl.max_velocity) * 1.02)

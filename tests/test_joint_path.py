@@ -136,17 +136,10 @@ def _drive_tour(arm_cls, path_tracking):
 
 
 def test_path_tracking_keeps_the_joint_limits_and_ends_on_the_last_setpoint():
+    from tests.test_arm_joint_space import assert_within_joint_limits
+
     arm, core, cmds, qvel, track, tour = _drive_tour(SimArm, True)
-    jl = arm.joint_limits
-    q = np.array([c.joints[0] for c in cmds])
-    qd = np.array([c.joints[1] for c in cmds])
-    qdd = np.array([c.joints[2] for c in cmds])
-    tol = 1 + 1e-6
-    assert np.all(np.abs(qd) <= np.array(jl.max_velocity) * tol + 1e-9)
-    assert np.all(np.abs(qdd) <= np.array(jl.brake_acceleration) * tol + 1e-9)
-    assert np.all(np.abs(np.diff(qdd, axis=0)) / DT <= np.array(jl.brake_jerk) * tol + 1e-6)
-    assert np.all(q >= np.array(jl.lower) - 1e-9) and np.all(q <= np.array(jl.upper) + 1e-9)
-    assert np.max(np.abs(qd) / np.array(jl.max_velocity)) > 0.95  # the limits bound on this tour
+    assert_within_joint_limits(cmds, arm.joint_limits)
     assert np.percentile(track, 99) < 0.0005  # the physics follows the command
     assert math.dist(cmds[-1].p, tour[-1][0]) < 1e-3
     assert core.counters["ruckig_fallbacks"] == 0 and core.counters["step_errors"] == 0

@@ -459,16 +459,8 @@ class JointSmoother:
             inp.target_acceleration = self._zero
             self._config = "follow"
         inp.target_velocity = target
-        failure = self._update(jl.max_acceleration, jl.max_jerk)
-        if failure is not None:
-            self._error_count += 1
-            self._last_error = f"track: {failure}"
-            inp.synchronization = Synchronization.No
-            failure = self._update(jl.max_acceleration, jl.max_jerk)
-            self._config = None
-            if failure is not None:
-                self._online_failure(f"track (unsynchronised): {failure}")
-                return self._velocity_step(self._zero, SmootherMode.BRAKE)
+        if not self._tracked():
+            return self._velocity_step(self._zero, SmootherMode.BRAKE)
         self._mode = SmootherMode.TRACK
         self._shed_key = None
         return self.state
@@ -520,20 +512,29 @@ class JointSmoother:
         if replan or target != self._track_target:
             self._into_track_envelope(vmax)
         self._track_target = None
-        failure = self._update(jl.max_acceleration, jl.max_jerk)
-        if failure is not None:
-            self._error_count += 1
-            self._last_error = f"track: {failure}"
-            inp.synchronization = Synchronization.No
-            failure = self._update(jl.max_acceleration, jl.max_jerk)
-            self._config = None
-            if failure is not None:
-                self._online_failure(f"track (unsynchronised): {failure}")
-                return self._velocity_step(self._zero, SmootherMode.BRAKE)
+        if not self._tracked():
+            return self._velocity_step(self._zero, SmootherMode.BRAKE)
         self._track_target = target
         self._mode = SmootherMode.TRACK
         self._shed_key = None
         return self.state
+
+    def _tracked(self) -> bool:
+        """One tracking period at the normal limits; a ruckig failure is retried unsynchronised,
+        and a second one is an online failure (the caller brakes).  Whether it tracked."""
+        jl = self._jl
+        failure = self._update(jl.max_acceleration, jl.max_jerk)
+        if failure is None:
+            return True
+        self._error_count += 1
+        self._last_error = f"track: {failure}"
+        self._inp.synchronization = Synchronization.No
+        failure = self._update(jl.max_acceleration, jl.max_jerk)
+        self._config = None
+        if failure is None:
+            return True
+        self._online_failure(f"track (unsynchronised): {failure}")
+        return False
 
     def _reachable_speed(self, i: int, goal: float, w: float) -> float:
         """The largest speed (rad/s) joint ``i`` can have at ``goal`` (rad), moving in the sense of
