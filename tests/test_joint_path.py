@@ -105,6 +105,15 @@ def test_a_setpoint_that_turns_back_cuts_the_path_where_the_reference_can_stop()
     assert np.allclose(path.point(path.sigma)[0], back, atol=1e-6)
 
 
+def test_a_path_of_one_point_holds_the_reference_there():
+    path = JointPath(LIMITS, DT)
+    path.reset(Q0)
+    path.extend(Q0)  # a setpoint where the arm already is adds no vertex
+    run = _run(path, 50)
+    assert path.end == 0.0 and np.all(run == 0.0)
+    assert path.point(path.sigma)[0] == Q0
+
+
 def test_a_command_that_lags_the_reference_is_waited_for():
     path = JointPath(LIMITS, DT)
     path.reset(Q0)

@@ -44,6 +44,10 @@ ACC_SHARE = 0.6
 CORNER_SHARE = 0.6
 """Share of each joint's acceleration limit a corner's turn (sigma'^2 |delta d| / ds) may use."""
 
+ACC_MARGIN = 0.9
+"""Share of each joint's acceleration limit the rate's change may use here and now (tangential and
+turn together): the rest is the follower's room to pull the joints onto the path."""
+
 CORNER_BASE = 0.005
 """Least spacing (s of sigma) a corner's turn is spread over: IK points closer than this would
 read rounding as curvature."""
@@ -100,6 +104,7 @@ class JointPath:
         self._d: list[tuple[float, ...]] = []  # direction of segment k (dq/dsigma)
         self._tan: list[tuple[float, float]] = []  # segment k's tangential (acceleration, jerk) limits
         self._corner: list[float] = [_BIG]  # the rate allowed at vertex k
+        self._turn: list[tuple[float, ...] | None] = [None]  # d' at vertex k: the turn of d over its spacing
         self._k = 0  # the segment the reference is on
         self.sigma, self.rate, self._acc = 0.0, 0.0, 0.0
         self._stop_acc, self._stop_jerk = _BIG, _BIG
@@ -130,12 +135,16 @@ class JointPath:
         acc = min((ACC_SHARE * am[i] / abs(x) for i, x in enumerate(d) if abs(x) > 1e-9), default=_BIG)
         jerk = min((ACC_SHARE * jm[i] / abs(x) for i, x in enumerate(d) if abs(x) > 1e-9), default=_BIG)
         if self._d:  # the vertex between the last segment and this one is a corner
-            self._corner[-1] = self._corner_rate(self._d[-1], d, 0.5 * (self._s[-1] - self._s[-2] + ds))
+            base = max(0.5 * (self._s[-1] - self._s[-2] + ds), CORNER_BASE)
+            turn = tuple((y - x) / base for x, y in zip(self._d[-1], d))
+            self._turn[-1] = turn
+            self._corner[-1] = CORNER_MIN if self._cusp(self._d[-1], d) else self._corner_rate(turn)
         self._s.append(self._s[-1] + ds)
         self._q.append(q)
         self._d.append(d)
         self._tan.append((acc, jerk))
         self._corner.append(_BIG)
+        self._turn.append(None)
 
     def _cusp(self, da: tuple[float, ...], db: tuple[float, ...]) -> bool:
         """Whether the path turns from direction ``da`` to ``db`` by more than ``CUSP_COS`` allows."""
@@ -155,21 +164,18 @@ class JointPath:
         k = self._k
         while k + 1 < len(s) and s[k + 1] <= cut:
             k += 1
-        for xs in (self._s, self._q, self._corner):
+        for xs in (self._s, self._q, self._corner, self._turn):
             del xs[k + 1 :]
         del self._d[k:]
         del self._tan[k:]
-        self._corner[-1] = _BIG
+        self._corner[-1], self._turn[-1] = _BIG, None
         self.extend(q_cut)
         return True
 
-    def _corner_rate(self, da: tuple[float, ...], db: tuple[float, ...], spacing: float) -> float:
-        am = self._amax
-        if self._cusp(da, db):
-            return CORNER_MIN
-        base = max(spacing, CORNER_BASE)
-        turn = max(abs(y - x) / (base * a) for x, y, a in zip(da, db, am))
-        return _BIG if turn == 0.0 else max(math.sqrt(CORNER_SHARE / turn), CORNER_MIN)
+    def _corner_rate(self, turn: tuple[float, ...]) -> float:
+        """The rate at which the turn d' (rad per s^2 of sigma) takes ``CORNER_SHARE`` of some joint's acceleration."""
+        worst = max(abs(t) / a for t, a in zip(turn, self._amax))
+        return _BIG if worst == 0.0 else max(math.sqrt(CORNER_SHARE / worst), CORNER_MIN)
 
     def point(self, sigma: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """The configuration (rad) at ``sigma`` on the path (clamped to its ends) and the
@@ -252,18 +258,15 @@ class JointPath:
 
     def _accel_window(self, d0: tuple[float, ...], acc: float) -> tuple[float, float]:
         """The range of sigma'' (s/s^2) that keeps every joint within ``amax`` here at the current rate:
-        |d_i sigma'' + d_i' sigma'^2| <= amax_i, d' from the next vertex's turn."""
-        k, am = self._k, self._amax
-        dd: tuple[float, ...] | None = None
-        if k + 1 < len(self._d):
-            spacing = max(0.5 * (self._s[k + 2] - self._s[k]), CORNER_BASE)
-            dd = tuple((b - a) / spacing for a, b in zip(self._d[k], self._d[k + 1]))
+        |d_i sigma'' + d_i' sigma'^2| <= ACC_MARGIN amax_i, d' the next vertex's turn."""
+        am, k = self._amax, self._k + 1
+        dd = self._turn[k] if k < len(self._turn) else None  # a one-point path has no segment
         r2 = self.rate * self.rate
         lo, hi = -_BIG, _BIG
         for i, x in enumerate(d0):
             if abs(x) > 1e-6:
                 c = dd[i] * r2 if dd is not None else 0.0
-                b1, b2 = (0.9 * am[i] - c) / x, (-0.9 * am[i] - c) / x
+                b1, b2 = (ACC_MARGIN * am[i] - c) / x, (-ACC_MARGIN * am[i] - c) / x
                 lo, hi = max(lo, min(b1, b2)), min(hi, max(b1, b2))
         return max(min(lo, -acc), -1e3), min(max(hi, 0.05 * acc), 1e3)
 
@@ -274,6 +277,6 @@ class JointPath:
         while cut > 0 and s[cut] > self.sigma - KEEP_BEHIND:
             cut -= 1
         if cut >= 32:
-            for xs in (self._s, self._q, self._d, self._tan, self._corner):
+            for xs in (self._s, self._q, self._d, self._tan, self._corner, self._turn):
                 del xs[:cut]
             self._k -= cut
