@@ -105,6 +105,24 @@ def test_a_setpoint_that_turns_back_cuts_the_path_where_the_reference_can_stop()
     assert np.allclose(path.point(path.sigma)[0], back, atol=1e-6)
 
 
+def test_a_cusp_within_one_setpoints_way_is_passed_slowly_not_cut():
+    # The same turn back, but from the kinematics (a point within one setpoint's way): the
+    # path keeps its tail and passes the cusp at CORNER_MIN, instead of joining the
+    # reference straight to the new point.
+    path = JointPath(LIMITS, DT)
+    path.reset(Q0)
+    ahead = (1.0, 0.3, 0.0, 0.0, 0.0, 0.0)
+    for k in range(1, 11):
+        path.extend(_along(Q0, ahead, 0.1 * k))
+    _run(path, 300, end_rate=1.0)
+    back = _along(path.point(path.sigma)[0], ahead, -0.2)
+    path.extend(back, turn_back=False)
+    assert path.end == pytest.approx(1.0 + (1.0 - path.sigma) + 0.2, abs=1e-6)
+    assert path._corner[-2] == CORNER_MIN
+    run = _run(path, 6000)
+    assert np.all(np.diff(run[:, 0]) >= -1e-12) and np.allclose(path.point(path.sigma)[0], back, atol=1e-6)
+
+
 def test_a_path_of_one_point_holds_the_reference_there():
     path = JointPath(LIMITS, DT)
     path.reset(Q0)
@@ -131,6 +149,53 @@ def test_the_bridge_config_selects_path_tracking():
         cfg = BridgeConfig(require_human=False, path_tracking=on)
         core = BridgeCore(MotionLimits(), SeparationConfig(), cfg, arm.actual(), arm=arm)
         assert (core._smoother._jpath is not None) is on
+
+
+def _floor_run(floor, setpoints, q0=None, periods=1500):
+    """The path-tracking smoother on the UR5e (side A) from ``q0`` (default its rest), each
+    setpoint held for ``periods`` 1 ms periods: the lowest commanded tool z (m) and the
+    command's tool point at the end of each setpoint."""
+    from bridges.motion.joint_smoother import JointSmoother
+
+    arm = SimArm("A")
+    sm = JointSmoother(arm, DT, q0=q0, path=True, floor=floor)
+    lowest, ends = 1.0, []
+    for tp in setpoints:
+        for _ in range(periods):
+            p = sm.step(tp, (0.0, 0.0, 0.0), 1.0).p
+            lowest = min(lowest, p[2])
+        ends.append(p)
+    return lowest, ends
+
+
+# Beyond the UR5e's reach at the table's far corner: its IK's nearest reach droops 6.7 mm
+# under the table, as the arm did in the loop before the joint path had a floor.
+FAR = (0.82, 0.80, 0.0)
+
+
+def test_the_joint_path_leads_no_lower_than_its_floor():
+    arm = SimArm("A")
+    q_near = arm.ik((0.62, 0.58, 0.0), arm.joints())  # in reach, on the way there
+    _, (free_end,) = _floor_run(-math.inf, [FAR], q0=q_near)
+    assert free_end[2] < -0.006  # without a floor the arm comes to rest down there
+    _, (end,) = _floor_run(-0.002, [FAR], q0=q_near)
+    # It went that way and came to rest above the floor, where a start is not braked.  (On
+    # the way the tool dips under the path near the edge of reach: docs/fidelity.md.)
+    assert end[2] > -0.002 - 5e-4
+    assert math.dist(end[:2], free_end[:2]) < 0.05
+
+
+def test_from_under_its_floor_the_joint_path_only_rises():
+    arm = SimArm("A")
+    q_far = arm.ik(FAR, arm.joints())
+    z0 = arm.fk(q_far)[2]
+    farther = (0.9, 0.85, 0.0)  # droops lower still
+    assert arm.fk(arm.ik(farther, q_far))[2] < z0 - 1e-4
+    lowest, (_,) = _floor_run(-0.002, [farther], q0=q_far)
+    assert lowest > z0 - 1e-4  # no start from rest down here is taken further down
+    back = (0.6, 0.6, 0.02)
+    _, (_, end) = _floor_run(-0.002, [farther, back], q0=q_far)
+    assert math.dist(end, back) < 1e-3  # and a setpoint in reach is reached
 
 
 def _drive_tour(arm_cls, path_tracking):

@@ -50,3 +50,21 @@ def test_a_leashed_model_on_a_perfect_hand_completes_and_an_unfinished_run_has_n
     short = model_reach_and_carry(*SCENE, keep_out=ko, seconds=0.5)
     assert short.reach_s is None and short.carry_s is None
     assert all(math.isnan(b) for b in arm_bound(SimArm, short))
+
+
+def test_a_scene_on_side_b_is_its_mirror_image():
+    from bridges.motion.drivers.sim_panda import SimPanda
+
+    # The Panda stands at the table's end, square to both sides: its scene mirrored onto
+    # side B is the same task, y mirrored, and takes about the same time.
+    a = reach_and_carry(SimPanda, *SCENE)
+    b = reach_and_carry(SimPanda, *SCENE, side="B")
+    assert b.side == "B" and None not in b[:2]
+    assert abs(b.reach_s - a.reach_s) < 0.05 and abs(b.carry_s - a.carry_s) < 0.05
+    width, target_radius = 0.836, 0.03
+    assert math.dist((a.path[-1][1], width - a.path[-1][2]), b.path[-1][1:3]) < 2 * target_radius
+    assert b.path[0][2] > width / 2 > a.path[0][2]  # from side B's resting region, not side A's
+    # The UR5e's base is on PAPAc's edge, so on side B it is on the other edge too: the
+    # scene still ends, and the bound reads that side's arm.
+    u = reach_and_carry(SimArm, *SCENE, side="B")
+    assert None not in u[:2] and all(math.isfinite(x) for x in arm_bound(SimArm, u))

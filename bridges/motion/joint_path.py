@@ -120,15 +120,21 @@ class JointPath:
         """The newest vertex (rad)."""
         return self._q[-1]
 
-    def extend(self, q: Sequence[float]) -> None:
-        """Append the configuration ``q`` (rad) as the path's newest vertex (none if it is where the last one is)."""
+    def extend(self, q: Sequence[float], turn_back: bool = True) -> None:
+        """Append the configuration ``q`` (rad) as the path's newest vertex (none if it is where the last one is).
+
+        ``turn_back``: a cusp at the vertex before it means the setpoint turned back, so the path
+        is cut where the reference can stop (``_cut_short``).  False for a point within one
+        setpoint's way, where a cusp is the kinematics' (the elbow straightening at the edge
+        of reach, say): it is passed at ``CORNER_MIN``, not cut, for a cut would join the
+        reference to ``q`` in one straight joint-space line, whose tool path bows off the way."""
         q = tuple(q)
         qa, vm = self._q[-1], self._vmax
         ds = max(abs(b - a) / v for a, b, v in zip(qa, q, vm))
         if ds <= _MIN_STEP:
             return
         d = tuple((b - a) / ds for a, b in zip(qa, q))
-        if self._d and self._cusp(self._d[-1], d) and self._cut_short():
+        if turn_back and self._d and self._cusp(self._d[-1], d) and self._cut_short():
             self.extend(q)  # from where the reference can stop, not from the turned-back tail
             return
         am, jm = self._amax, self._jmax

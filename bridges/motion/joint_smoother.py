@@ -136,7 +136,8 @@ class JointSmoother:
     horizontal speed), ``TRANSIT_LIFT_M`` and ``TRANSIT_LIFT_S`` by default; ``path``: track
     along the setpoints' joint path (``JointPath``), or, False (the default), towards the
     joint target of the newest setpoint (or its waypoint, ``LEAD_M``) with ruckig's position
-    interface.
+    interface.  ``floor``: with ``path``, the tool z (m) the path leads no lower than, from
+    above it or from the lowest it already is (-inf: no floor).
     """
 
     def __init__(
@@ -146,12 +147,14 @@ class JointSmoother:
         q0: Sequence[float] | None = None,
         lift: tuple[float, float] = (TRANSIT_LIFT_M, TRANSIT_LIFT_S),
         path: bool = False,
+        floor: float = -math.inf,
     ) -> None:
         if not (math.isfinite(dt) and 0.0 < dt <= 0.1):
             raise ValueError(f"dt must be in (0, 0.1] s, got {dt!r}")
         if len(lift) != 2 or not all(math.isfinite(x) and x >= 0.0 for x in lift):
             raise ValueError(f"lift must be two finite numbers >= 0 (m, s), got {lift!r}")
         self._lift_m, self._lift_s = float(lift[0]), float(lift[1])
+        self._floor = float(floor)
         self._arm = arm
         self._jl: JointLimits = arm.joint_limits
         self._n = self._jl.dof
@@ -239,6 +242,7 @@ class JointSmoother:
         self._mode = SmootherMode.TRACK
         self._path: deque[tuple[Vec3, Vec3]] = deque(maxlen=PATH_MEMORY)
         self._path_tp: Vec3 | None = None
+        self._path_short = False
         if self._jpath is not None:
             self._jpath.reset(q0)
         self._cartesian()
@@ -434,10 +438,18 @@ class JointSmoother:
                     start[1] + f * (tp[1] - start[1]),
                     start[2] + f * (tp[2] - start[2]),
                 )
-                path.extend(tuple(min(max(x, lo), hi) for x, lo, hi in zip(arm.ik(p, path.last), self._lo, self._hi)))
+                q = tuple(min(max(x, lo), hi) for x, lo, hi in zip(arm.ik(p, path.last), self._lo, self._hi))
+                z = arm.fk(q)[2]
+                # A point beyond the arm's reach has its nearest reach drooping under the table
+                # at the far end: a path down there would have the workspace guard brake every
+                # start from rest (a brake-and-go cycle).  The path ends above instead.
+                self._path_short = z < self._floor and z < arm.fk(path.last)[2]
+                if not self._path_short:
+                    path.extend(q, turn_back=k == 1)
             self._path_tp = tp
         _, qdg = self._goal(tp, tv)
-        end_rate = max(abs(w) / v for w, v in zip(qdg, jl.max_velocity))
+        # A path that ends short of the setpoint is to be stopped at, whatever the setpoint's speed.
+        end_rate = 0.0 if self._path_short else max(abs(w) / v for w, v in zip(qdg, jl.max_velocity))
         path.step(s, end_rate, self._q)
         q_t, d = path.point(min(path.sigma + path.rate * FOLLOW_LEAD_S, path.end))
         target = []

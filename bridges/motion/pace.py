@@ -61,13 +61,16 @@ class AloneRun(NamedTuple):
     lowest_z_m: float
     stops: int
     path: tuple[tuple[float, float, float, float], ...] = ()
+    side: str = "A"
 
 
 class _ArmHand:
     """The simulated arm behind the bridge core, driven one agent period at a time."""
 
-    def __init__(self, arm_cls: Any, start: tuple[float, float, float], cfg: BridgeConfig | None = None) -> None:
-        self.arm = arm_cls("A", start=start)
+    def __init__(
+        self, arm_cls: Any, start: tuple[float, float, float], cfg: BridgeConfig | None = None, side: str = "A"
+    ) -> None:
+        self.arm = arm_cls(side, start=start)
         self.arm.start()
         cfg = BridgeConfig(require_human=False) if cfg is None else cfg
         self.core = BridgeCore(MotionLimits(), SeparationConfig(), cfg, self.arm.actual(), arm=self.arm)
@@ -117,6 +120,7 @@ def _run(
     agent: Any,
     leashed: bool,
     seconds: float,
+    side: str = "A",
 ) -> AloneRun:
     from papac_net.model import HandAgent, ModelParams
     from papac_net.nodes.agent_node import AgentLoop, Inputs
@@ -139,7 +143,8 @@ def _run(
     loop.model_t = loop.last_tick = CLOCK_ORIGIN_S
     v = inp.view
     tx, ty = layout.target_x, layout.target_y[target]
-    v.sides, v.hands, v.trial, v.phase, v.holder = {"papac": "A", "human": "B"}, {"papac": start}, 0, "free", None
+    other = "B" if side == "A" else "A"
+    v.sides, v.hands, v.trial, v.phase, v.holder = {"papac": side, "human": other}, {"papac": start}, 0, "free", None
     v.disc_x, v.disc_y, v.target_x, v.target_y = layout.disc_x, disc_y, tx, ty
     t_pick: float | None = None
     if holding:
@@ -165,20 +170,33 @@ def _run(
                 v.disc_x, v.disc_y = p[0], p[1]
         prev = p
         if t_pick is not None and on_table and math.hypot(p[0] - tx, p[1] - ty) < layout.target_radius:
-            return AloneRun(t_pick, k * AGENT_PERIOD_S - t_pick, hand.brakes, hand.lowest_z, stops, tuple(path))
+            return AloneRun(t_pick, k * AGENT_PERIOD_S - t_pick, hand.brakes, hand.lowest_z, stops, tuple(path), side)
         loop.tick(t)
         was = hand.mode
         cmd_p = hand.follow(t, sp.last["p"], sp.last["vel"])
         path.append(((k + 1) * AGENT_PERIOD_S, *cmd_p))
         stops += was in moving and hand.mode not in moving
         t += AGENT_PERIOD_S
-    return AloneRun(t_pick, None, hand.brakes, hand.lowest_z, stops, tuple(path))
+    return AloneRun(t_pick, None, hand.brakes, hand.lowest_z, stops, tuple(path), side)
 
 
 def _start(rest: tuple[float, float] | None) -> tuple[float, float, float]:
     from papac_net.task import load_task_config
 
     return (*(rest or load_task_config().layout.side("A").rest_centre), 0.0)
+
+
+def _on_side(
+    side: str, disc_y: float, target: int, start: tuple[float, float, float]
+) -> tuple[float, int, tuple[float, float, float]]:
+    """A side-A scene (disc y m, target index, start m) as it is on ``side``: side B mirrors
+    side A in y, so its disc, target and start are the mirror images."""
+    from papac_net.task import load_task_config
+
+    if side == "A":
+        return disc_y, target, start
+    layout = load_task_config().layout
+    return layout.width - disc_y, len(layout.target_y) - 1 - target, (start[0], layout.width - start[1], start[2])
 
 
 def reach_and_carry(
@@ -191,18 +209,20 @@ def reach_and_carry(
     holding_at: tuple[float, float] | None = None,
     agent: Any = None,
     bridge: BridgeConfig | None = None,
+    side: str = "A",
 ) -> AloneRun:
-    """PAPAc on the simulated arm ``arm_cls`` behind the bridge core, on side A: from its
-    rest to the disc at ``disc_y`` (m), then to target ``target`` (an index).
+    """PAPAc on the simulated arm ``arm_cls`` behind the bridge core: from its rest to the
+    disc at ``disc_y`` (m), then to target ``target`` (an index), a scene given as on side A.
 
     ``rest``: where the hand starts (x, y m; default the resting region's centre);
     ``holding_at``: start there holding the disc instead (``disc_y`` is then unused);
     ``agent``: the ``AgentParams`` (default the model's); ``bridge``: the bridge core's
-    configuration (default: the shipped one, in solo mode).  The node leashes the model to
-    the arm's measured hand, as in the whole loop."""
-    start = _start(holding_at or rest)
-    hand = _ArmHand(arm_cls, start, bridge)
-    return _run(hand, disc_y, target, start, holding_at is not None, agent, True, seconds)
+    configuration (default: the shipped one, in solo mode); ``side``: the side the arm and
+    PAPAc are on ("B": the scene mirrored in y).  The node leashes the model to the arm's
+    measured hand, as in the whole loop."""
+    disc_y, target, start = _on_side(side, disc_y, target, _start(holding_at or rest))
+    hand = _ArmHand(arm_cls, start, bridge, side)
+    return _run(hand, disc_y, target, start, holding_at is not None, agent, True, seconds, side)
 
 
 def model_reach_and_carry(
@@ -240,7 +260,7 @@ def arm_bound(arm_cls: Any, run: AloneRun) -> tuple[float, float]:
 
     if run.reach_s is None or run.carry_s is None:
         return math.nan, math.nan
-    arm = arm_cls("A", start=run.path[0][1:4])
+    arm = arm_cls(run.side, start=run.path[0][1:4])
     reach = [x for x in run.path if x[0] <= run.reach_s + 1e-9]
     carry = [x for x in run.path if x[0] >= run.reach_s - 1e-9]
     b_reach, near = path_time(arm, [x[1:4] for x in reach], speeds=end_speeds(reach))
@@ -252,7 +272,8 @@ def measure_pace() -> dict[str, Any]:
     """Mean reach and carry (s) over ``PACE_SCENES`` for each simulated arm: the model with a
     perfect hand (straight, round the arm's base, and leashed too), the arm with the joint
     targets ahead of the goal and at it (``LOOKAHEAD_S`` 0) and along the setpoints' joint
-    path (``bridge.path_tracking``), and the arm's bound on its paths."""
+    path (``bridge.path_tracking``), both also with the arm on side B (the scenes mirrored),
+    and the arm's bound on its paths."""
     from bridges.motion import joint_smoother
     from bridges.motion.drivers.sim_arm import SimArm
     from bridges.motion.drivers.sim_panda import SimPanda
@@ -280,6 +301,10 @@ def measure_pace() -> dict[str, Any]:
                     }
             path = BridgeConfig(require_human=False, path_tracking=True)
             out[f"{name}_path"] = _means([reach_and_carry(cls, dy, ti, r, bridge=path) for dy, ti, r in PACE_SCENES])
+            joint_smoother.LOOKAHEAD_S = ahead
+            for label, cfg in (("ahead", None), ("path", path)):  # the loop runs half its trials on side B
+                runs = [reach_and_carry(cls, dy, ti, r, bridge=cfg, side="B") for dy, ti, r in PACE_SCENES]
+                out[f"{name}_{label}_side_b"] = _means(runs)
             a, b = out[f"{name}_ahead"], out[f"{name}_at_goal"]
             out[f"{name}_ratio"] = (a["reach_s"] + a["carry_s"]) / (b["reach_s"] + b["carry_s"])
     finally:
