@@ -248,3 +248,29 @@ def test_a_held_disc_rides_on_the_path_and_the_arm_keeps_pace(arm_cls):
     if arm_cls is SimArm:
         assert pace_s[True] < pace_s[False] - 0.05 * len(SCENES), pace_s
     assert sum(r.brakes for r in runs[True]) == 0
+
+
+@pytest.mark.parametrize("path_tracking", [False, True])
+def test_a_start_from_under_the_table_at_the_edge_of_reach_is_not_braked(path_tracking):
+    # Where a loop's UR5e sat in a brake-and-go cycle: at rest 1 cm under the table at the
+    # far end of side A, the model sending setpoints where the hand is, on the table.  With
+    # each joint braking on its own, the stop point lay micrometres under the hand on every
+    # start and the guard braked it, each brake a little deeper (path tracking: 146 brakes in
+    # 1.5 s; the default: 1).  Stopping together, along the way, it climbs out.
+    q = (-1.2943, -0.32811, 0.5935, -1.75999, -1.5708, 0.0)
+    arm = SimArm("A", start=(0.6558, 0.6244, 0.0))
+    arm.start()
+    for _ in range(1500):
+        arm.command_joints(q, (0.0,) * 6, (0.0,) * 6)
+    assert arm.actual()[2] < -0.0095  # seated under the table
+    cfg = BridgeConfig(require_human=False, path_tracking=path_tracking)
+    core = BridgeCore(MotionLimits(), SeparationConfig(), cfg, arm.actual(), arm=arm)
+    for k in range(1500):
+        t = 1000.0 + k * DT
+        if k % 8 == 0:
+            a = arm.actual()
+            core.offer_setpoint(t, (a[0], a[1], 0.0), (0.0, 0.0, 0.0))
+        cmd = core.step(t, arm.actual())
+        arm.command_joints(*cmd.joints)
+    assert core.counters["workspace_brakes"] == 0
+    assert cmd.p[2] > -1e-3  # back on the table

@@ -25,25 +25,29 @@ def _z_at(path, t):
 
 
 @pytest.mark.parametrize(
-    "arm_cls, disc_y, target",
+    "arm_cls, disc_y, target, flat_braked",
     [
         # Measured: 2 brakes and 1 cm into the table without the lift, reach and carry
-        # 1.66 + 2.14 s; none with it, 1.2 mm deep, 1.48 + 1.99 s (Panda).  UR5e: 1.46 +
-        # 2.58 s, 2 brakes, against 1.48 + 2.06 s; the tool at most 1.5 cm up.
-        (SimPanda, 0.2787, 0),
-        (SimArm, 0.5573, 0),
+        # 1.66 + 2.14 s; none with it, 1.2 mm deep, 1.48 + 1.99 s (Panda).  UR5e: 1.456 +
+        # 2.072 s and 2.0 mm into the table, no brake (2 brakes and 2.58 s of carry before
+        # the stop was phase-synchronised), against 1.48 + 2.056 s, on the table.
+        (SimPanda, 0.2787, 0, True),
+        (SimArm, 0.5573, 0, False),
     ],
 )
-def test_a_moving_arm_is_carried_clear_of_the_table_and_not_braked_at_its_floor(arm_cls, disc_y, target):
+def test_a_moving_arm_is_carried_clear_of_the_table_and_not_braked_at_its_floor(arm_cls, disc_y, target, flat_braked):
     lift = BridgeConfig().transit_lift_m
     assert lift > 0.0
     lifted = reach_and_carry(arm_cls, disc_y, target)
     flat = reach_and_carry(arm_cls, disc_y, target, bridge=BridgeConfig(require_human=False, transit_lift_m=0.0))
     figures = (lifted[:5], flat[:5])  # (the paths, too long to print)
     assert None not in lifted[:2] and None not in flat[:2], figures
-    assert flat.brakes >= 1 and flat.lowest_z_m < -0.005, figures  # what the lift is for
+    # What the lift is for: without it the arm dips into the table (and the Panda is braked there).
+    assert flat.lowest_z_m < -0.0015 and flat.lowest_z_m < lifted.lowest_z_m - 0.001, figures
     assert lifted.brakes == 0 and lifted.lowest_z_m > -0.002, figures
-    assert lifted.reach_s + lifted.carry_s < flat.reach_s + flat.carry_s - 0.1, figures
+    if flat_braked:
+        assert flat.brakes >= 1 and flat.lowest_z_m < -0.005, figures
+        assert lifted.reach_s + lifted.carry_s < flat.reach_s + flat.carry_s - 0.1, figures
     # Off the table by no more than the lift, and on it where the disc is picked and placed.
     assert max(p[3] for p in lifted.path) <= lift + 0.006, figures
     end = lifted.reach_s + lifted.carry_s

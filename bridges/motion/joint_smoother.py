@@ -16,7 +16,7 @@ Units: joints rad, rad/s, rad/s^2, rad/s^3; the Cartesian view m, m/s, m/s^2 in 
 table frame.  Modes as in ``Smoother`` (TRACK, SHED, BRAKE, FALLBACK), per joint.
 
 Stopping estimate (T_s, B_s) for the separation monitor: ruckig's offline stop of every
-joint at the braking limits (velocity interface, no synchronisation: exactly what
+joint at the braking limits (velocity interface, phase-synchronised: exactly what
 ``brake()`` then does online), T_s its duration, and B_s the farthest the tool point gets
 from where it is: the largest FK distance over ``STOP_SAMPLES`` samples of the braking
 trajectory plus a bound on the deviation between samples.  Between two samples delta
@@ -349,7 +349,13 @@ class JointSmoother:
 
     def _configure_velocity(self, inp: InputParameter, target_v: tuple[float, ...]) -> None:
         inp.control_interface = ControlInterface.Velocity
-        inp.synchronization = Synchronization.No  # each joint stops as fast as it can
+        # Phase-synchronised: the joints stop together, along the way they were going (ruckig
+        # falls back to time synchronisation when their motion is not in phase).  Each joint
+        # stopping as fast as it can instead bent the tool's stop path off that way, down into
+        # the table at the edge of reach, so the workspace guard braked every start there and
+        # each brake took the tool further down (docs/fidelity.md).  T_s is the same either way:
+        # the slowest joint's stop.
+        inp.synchronization = Synchronization.Phase
         inp.max_velocity = self._jl.max_velocity
         inp.max_acceleration = self._jl.brake_acceleration
         inp.max_jerk = self._jl.brake_jerk
