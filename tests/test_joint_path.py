@@ -84,16 +84,24 @@ def test_a_corner_is_passed_no_faster_than_its_turn_allows():
     assert np.argmax(run2[:, 0] >= 0.6 - 1e-9) < np.argmax(run[:, 0] >= path.end - 1e-9)
 
 
-def test_a_setpoint_that_turns_back_cuts_the_path_where_the_reference_can_stop():
+AHEAD = (1.0, 0.3, 0.0, 0.0, 0.0, 0.0)
+
+
+def _running_ahead():
+    """A straight path 1 s of sigma long along ``AHEAD``, its reference 0.3 s on, going."""
     path = JointPath(LIMITS, DT)
     path.reset(Q0)
-    ahead = (1.0, 0.3, 0.0, 0.0, 0.0, 0.0)
     for k in range(1, 11):
-        path.extend(_along(Q0, ahead, 0.1 * k))
+        path.extend(_along(Q0, AHEAD, 0.1 * k))
     _run(path, 300, end_rate=1.0)
+    return path
+
+
+def test_a_setpoint_that_turns_back_cuts_the_path_where_the_reference_can_stop():
+    path = _running_ahead()
     sigma, rate = path.sigma, path.rate
     assert rate > 0.5 and path.end == pytest.approx(1.0)
-    back = _along(path.point(sigma)[0], ahead, -0.2)  # the setpoint came back behind the reference
+    back = _along(path.point(sigma)[0], AHEAD, -0.2)  # the setpoint came back behind the reference
     path.extend(back)
     stop = stop_from_speed(rate, path._stop_acc, path._stop_jerk)[1]
     # The tail it had turned away from is gone: the path now runs on to where the
@@ -109,13 +117,8 @@ def test_a_cusp_within_one_setpoints_way_is_passed_slowly_not_cut():
     # The same turn back, but from the kinematics (a point within one setpoint's way): the
     # path keeps its tail and passes the cusp at CORNER_MIN, instead of joining the
     # reference straight to the new point.
-    path = JointPath(LIMITS, DT)
-    path.reset(Q0)
-    ahead = (1.0, 0.3, 0.0, 0.0, 0.0, 0.0)
-    for k in range(1, 11):
-        path.extend(_along(Q0, ahead, 0.1 * k))
-    _run(path, 300, end_rate=1.0)
-    back = _along(path.point(path.sigma)[0], ahead, -0.2)
+    path = _running_ahead()
+    back = _along(path.point(path.sigma)[0], AHEAD, -0.2)
     path.extend(back, turn_back=False)
     assert path.end == pytest.approx(1.0 + (1.0 - path.sigma) + 0.2, abs=1e-6)
     assert path._corner[-2] == CORNER_MIN

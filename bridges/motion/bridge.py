@@ -240,7 +240,8 @@ class BridgeCore:
         self._smoother: Smoother | JointSmoother
         if arm is not None:
             lift = (cfg.transit_lift_m, cfg.transit_lift_s)
-            # Half the joint-stop slack under the floor: at rest there, a start is never braked.
+            # Half the joint-stop slack under the floor: from rest there, a start has the other
+            # half before the workspace guard brakes it.
             floor = cfg.workspace_min[2] - 0.5 * cfg.joint_stop_slack_m
             self._smoother = JointSmoother(arm, dt, lift=lift, path=cfg.path_tracking, floor=floor)
             p0 = self._smoother.state.p

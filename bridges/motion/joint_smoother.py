@@ -447,8 +447,7 @@ class JointSmoother:
                 q = tuple(min(max(x, lo), hi) for x, lo, hi in zip(arm.ik(p, path.last), self._lo, self._hi))
                 z = arm.fk(q)[2]
                 # A point beyond the arm's reach has its nearest reach drooping under the table
-                # at the far end: a path down there would have the workspace guard brake every
-                # start from rest (a brake-and-go cycle).  The path ends above instead.
+                # at the far end: the path ends above instead of leading the tool down there.
                 self._path_short = z < self._floor and z < arm.fk(path.last)[2]
                 if not self._path_short:
                     path.extend(q, turn_back=k == 1)

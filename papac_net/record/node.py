@@ -130,6 +130,9 @@ def run(args: argparse.Namespace) -> int:
             # (undeclaring the subscriber under a blocked recv is refused).
             session.close()
 
+        # Each step of the way out is logged: a recorder once sat over 30 s after SIGTERM with
+        # nothing in its log to say where.
+        log.info("stopping: closing the session")
         # A close that hangs (as a node's can, CLOSE_TIMEOUT_S) must not keep the file open.
         closed = returns_within(shut, CLOSE_TIMEOUT_S)
         if closed:
@@ -138,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
             log.error("the zenoh session did not close within %.0f s: closing the file without it", CLOSE_TIMEOUT_S)
         drain()  # what arrived before the subscribers went
         summ = rec.close()
+        log.info("closed %s", args.out)
     print(json.dumps(summ), flush=True)
     if not closed:  # the session's threads would keep the process alive
         logging.shutdown()
