@@ -299,9 +299,9 @@ def measure_pace() -> dict[str, Any]:
                         "carry_s": float(np.nanmean(bounds[:, 1])),
                         "unbounded": int(np.isnan(bounds).any(axis=1).sum()),
                     }
+            joint_smoother.LOOKAHEAD_S = ahead  # as shipped from here on
             path = BridgeConfig(require_human=False, path_tracking=True)
             out[f"{name}_path"] = _means([reach_and_carry(cls, dy, ti, r, bridge=path) for dy, ti, r in PACE_SCENES])
-            joint_smoother.LOOKAHEAD_S = ahead
             for label, cfg in (("ahead", None), ("path", path)):  # the loop runs half its trials on side B
                 runs = [reach_and_carry(cls, dy, ti, r, bridge=cfg, side="B") for dy, ti, r in PACE_SCENES]
                 out[f"{name}_{label}_side_b"] = _means(runs)
